@@ -1,0 +1,269 @@
+"""The native engine: a State, a ContactLaw and gravity, stepped by the numba kernels.
+
+``Engine`` owns mutable copies of the State's arrays while it runs and hands out frozen
+:class:`~diskpile.state.State` snapshots. Python sees the run only between chunks of
+steps: neighbour rebuilds, diagnostics and observers happen there, never per step::
+
+    engine = Engine(state, law, dt=3.16e-7, gravity=10.0)
+    for diag in engine.run(100_000, every=1000):   # a Diagnostics every 1000 steps
+        ...
+    state = engine.state()
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from . import kernel, neighbors
+from .law import ContactLaw
+from .state import ContactForces, Neighbors, State
+
+
+class BlowUpError(RuntimeError):
+    """The integration became unphysical (non-finite values or a large overlap)."""
+
+
+@dataclass(frozen=True)
+class Diagnostics:
+    """Whole-pile diagnostics at one instant.
+
+    Attributes:
+        step: steps taken; time: simulated time [s].
+        kinetic: translational + rotational kinetic energy [J].
+        elastic: energy stored in the normal and tangential springs [J].
+        potential: gravitational energy sum m g y [J] (0 in a y-periodic box).
+        max_speed: largest disk speed [m/s].
+        unbalanced: mean |net force on a disk| / mean |contact force| [-] (nan without
+            contacts).
+        contacts: touching pairs, base contacts included; base_contacts: of which base.
+        sliding: contacts at the Coulomb limit.
+    """
+
+    step: int
+    time: float
+    kinetic: float
+    elastic: float
+    potential: float
+    max_speed: float
+    unbalanced: float
+    contacts: int
+    base_contacts: int
+    sliding: int
+
+    @property
+    def energy(self) -> float:
+        """Total mechanical energy kinetic + elastic + potential [J]."""
+        return self.kinetic + self.elastic + self.potential
+
+
+class Engine:
+    """Velocity-Verlet DEM of disks with the linear spring-dashpot-Coulomb law.
+
+    Args:
+        state: initial :class:`State` (its forces are recomputed when it has no neighbour
+            list yet, else taken as they are, so a saved State continues bit for bit).
+        law: the :class:`ContactLaw`.
+        dt: time step [s].
+        gravity: acceleration of gravity [m/s^2]: a number g acting along -y, or a
+            vector (gx, gy).
+        skin: Verlet skin [m]; default 0.1 x the largest diameter.
+        threads: 1 runs the serial kernel; more runs the multithreaded twin (same bits).
+    """
+
+    def __init__(self, state: State, law: ContactLaw, dt: float, gravity: float = 10.0,
+                 skin: float | None = None, threads: int = 1):
+        if not (dt > 0 and math.isfinite(dt)):
+            raise ValueError(f"dt must be a positive number, got {dt!r}")
+        if threads < 1:
+            raise ValueError(f"threads must be >= 1, got {threads!r}")
+        self.law = law
+        self.dt = float(dt)
+        self.set_gravity(gravity)
+        self.threads = int(threads)
+        self.box = state.box
+        self._width = float(state.box.width)
+        self._height = float(state.box.height or 0.0)
+        self._law = law.as_array()
+        self._time = float(state.time)
+        self._step = int(state.step)
+        self._pending = False
+        for name in ("pos", "image", "vel", "theta", "omega", "radius", "mass", "inertia",
+                     "force", "torque"):
+            setattr(self, "_" + name, np.array(getattr(state, name), copy=True))
+        nb = state.neighbors
+        if nb is None:
+            self.skin = float(0.2 * state.radius.max() if skin is None else skin)
+            self._rebuild()
+            self._xi_base = np.zeros(state.n)
+            self._fn_base = np.zeros(state.n)
+            self._ft_base = np.zeros(state.n)
+            self._compute_forces()
+        else:
+            self.skin = float(nb.skin if skin is None else skin)
+            self._pairs, self._shift = nb.pairs.copy(), nb.shift.copy()
+            self._xi, self._xi_base = nb.xi.copy(), nb.xi_base.copy()
+            self._ref = nb.ref_pos.copy()
+            c = state.contacts
+            self._fn, self._ft = c.fn.copy(), c.ft.copy()
+            self._fn_base, self._ft_base = c.fn_base.copy(), c.ft_base.copy()
+            self._index()
+
+    # -- neighbour list -----------------------------------------------------------------
+    def _rebuild(self):
+        neighbors.fold(self._pos, self._image, self._width, self._height)
+        pairs, shift = neighbors.build(self._pos, self._radius, self._width, self._height,
+                                       self.skin)
+        old = getattr(self, "_pairs", None)
+        if old is None:
+            self._xi = np.zeros(len(pairs))
+        else:
+            self._xi = neighbors.carry_history(old, self._xi, pairs, len(self._radius))
+        self._pairs, self._shift = pairs, shift
+        self._fn = np.zeros(len(pairs))
+        self._ft = np.zeros(len(pairs))
+        self._ref = self._pos.copy()
+        self._index()
+
+    def _index(self):
+        if self.threads > 1:
+            self._start, self._entries = neighbors.disk_pair_index(self._pairs,
+                                                                   len(self._radius))
+            self._scratch = [np.zeros(len(self._pairs)) for _ in range(4)]
+
+    def _compute_forces(self):
+        kernel.compute_forces(self._pos, self._vel, self._omega, self._radius, self._mass,
+                              self._force, self._torque, self._pairs, self._shift, self._xi,
+                              self._fn, self._ft, self._xi_base, self._fn_base,
+                              self._ft_base, self._width, self._height,
+                              self._g, self._law, 0.0)
+
+    # -- stepping -----------------------------------------------------------------------
+    def set_gravity(self, g):
+        """Set gravity [m/s^2] (a number g along -y, or (gx, gy)) for the following steps;
+        the forces already computed keep the old value until the next step."""
+        vec = np.array([0.0, -g], dtype=np.float64) if np.ndim(g) == 0 else \
+            np.array(g, dtype=np.float64).reshape(2)
+        if not np.all(np.isfinite(vec)):
+            raise ValueError(f"gravity must be finite, got {g!r}")
+        self._g = vec
+        self.gravity = g
+
+    def step(self, nsteps: int) -> int:
+        """Advance ``nsteps`` steps; returns the number taken (always ``nsteps``).
+
+        Raises:
+            BlowUpError: on a non-finite velocity or an overlap above 5 % of a radius; the
+                engine then holds the bad state, so keep the last good snapshot yourself.
+        """
+        g = self._g
+        half = 0.5 * self.skin
+        left = int(nsteps)
+        if self.threads > 1:
+            numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))
+        while left > 0 or self._pending:
+            args = (self._pos, self._vel, self._theta, self._omega, self._force,
+                    self._torque, self._radius, self._mass, self._inertia, self._pairs,
+                    self._shift, self._xi, self._fn, self._ft, self._xi_base, self._fn_base,
+                    self._ft_base, self._ref, self._width, self._height, g, self._law,
+                    self.dt, half, left, self._pending)
+            if self.threads > 1:
+                done, status, disk, worst = kernel.advance_parallel(
+                    *args, self._start, self._entries, *self._scratch)
+            else:
+                done, status, disk, worst = kernel.advance(*args)
+            left -= done
+            self._step += done
+            self._time += done * self.dt
+            self._pending = status == kernel.REBUILD
+            if status == kernel.REBUILD:
+                self._rebuild()
+            elif status != kernel.OK:
+                self._blow_up(status, disk, worst)
+        return int(nsteps)
+
+    def _blow_up(self, status, disk, worst):
+        where = f"at step {self._step} (t = {self._time:.6g} s), disk {disk}"
+        if status == kernel.OVERLAP:
+            why = (f"overlap {100 * worst:.2g} % of its radius exceeds "
+                   f"{100 * kernel.MAX_OVERLAP:g} %")
+        else:
+            why = "non-finite velocity"
+        raise BlowUpError(f"{why} {where}: dt = {self.dt:.3g} s is likely too large for "
+                          f"kn = {self.law.kn:.3g} N/m (or the stiffness too small for the "
+                          f"load)")
+
+    def run(self, nsteps: int, every: int = 1000):
+        """Generator: advance ``nsteps`` steps, yielding :class:`Diagnostics` every
+        ``every`` steps and at the end."""
+        left = int(nsteps)
+        while left > 0:
+            k = min(every, left)
+            self.step(k)
+            left -= k
+            yield self.diagnostics()
+
+    # -- output -------------------------------------------------------------------------
+    def state(self) -> State:
+        """Frozen snapshot of the current state (copies)."""
+        box = self.box
+        return State(box=box, pos=self._pos.copy(), image=self._image.copy(),
+                     vel=self._vel.copy(), theta=self._theta.copy(),
+                     omega=self._omega.copy(), radius=self._radius.copy(),
+                     mass=self._mass.copy(), inertia=self._inertia.copy(),
+                     force=self._force.copy(), torque=self._torque.copy(),
+                     neighbors=Neighbors(self._pairs.copy(), self._shift.copy(),
+                                         self._xi.copy(), self._xi_base.copy(),
+                                         self._ref.copy(), self.skin),
+                     contacts=ContactForces(self._fn.copy(), self._ft.copy(),
+                                            self._fn_base.copy(), self._ft_base.copy()),
+                     time=self._time, step=self._step)
+
+    def diagnostics(self) -> Diagnostics:
+        """Diagnostics of the current state."""
+        return diagnostics(self.state(), self.law, self.gravity)
+
+
+def overlaps(state: State) -> tuple[np.ndarray, np.ndarray]:
+    """Overlaps [m] of the listed pairs (P,) and of each disk with the base (N,) (0 where
+    apart)."""
+    nb = state.neighbors
+    i, j = nb.pairs[:, 0], nb.pairs[:, 1]
+    d = state.pos[j] + nb.shift * state.box.periods - state.pos[i]
+    delta = np.maximum(state.radius[i] + state.radius[j] - np.hypot(d[:, 0], d[:, 1]), 0.0)
+    if state.box.has_base:
+        base = np.maximum(state.radius - state.pos[:, 1], 0.0)
+    else:
+        base = np.zeros(state.n)
+    return delta, base
+
+
+def diagnostics(state: State, law: ContactLaw, gravity) -> Diagnostics:
+    """Compute :class:`Diagnostics` of a State (NumPy; cheap next to the stepping).
+
+    ``gravity`` is g [m/s^2] along -y or a vector (gx, gy), as for :class:`Engine`."""
+    c = state.contacts
+    delta, dbase = overlaps(state)
+    touch = delta > 0
+    btouch = dbase > 0
+    kin = 0.5 * float(np.sum(state.mass * np.sum(state.vel**2, axis=1))
+                      + np.sum(state.inertia * state.omega**2))
+    xi, xib = state.neighbors.xi, state.neighbors.xi_base
+    ela = 0.5 * float(law.kn * (np.sum(delta**2) + np.sum(dbase**2))
+                      + law.kt * (np.sum(xi[touch]**2) + np.sum(xib[btouch]**2)))
+    gvec = np.array([0.0, -gravity]) if np.ndim(gravity) == 0 else np.asarray(gravity)
+    pot = -float(np.sum(state.mass * (state.unwrapped @ gvec))) if state.box.has_base else 0.0
+    fmag = np.concatenate([np.hypot(c.fn, c.ft)[touch], np.hypot(c.fn_base, c.ft_base)[btouch]])
+    unb = float(np.mean(np.hypot(state.force[:, 0], state.force[:, 1])) / np.mean(fmag)) \
+        if fmag.size and np.mean(fmag) > 0 else float("nan")
+    slide = int(np.sum(touch & (c.fn > 0) & (np.abs(c.ft) >= law.mu * c.fn * (1 - 1e-12)))
+                + np.sum(btouch & (c.fn_base > 0)
+                         & (np.abs(c.ft_base) >= law.mu_base * c.fn_base * (1 - 1e-12))))
+    speed = np.hypot(state.vel[:, 0], state.vel[:, 1])
+    return Diagnostics(step=state.step, time=state.time, kinetic=kin, elastic=ela,
+                       potential=pot, max_speed=float(speed.max()) if state.n else 0.0,
+                       unbalanced=unb, contacts=int(touch.sum() + btouch.sum()),
+                       base_contacts=int(btouch.sum()), sliding=slide)

@@ -1,0 +1,236 @@
+"""O(N) Verlet neighbour list from a cell list, periodic in x (and optionally y).
+
+A pair (i, j), i < j, is listed when its centre distance is below ``r_i + r_j + skin``.
+The list is valid as long as no disk has moved more than skin/2 since the build; the engine
+checks that every step and rebuilds. The list is sorted by (i, j), so the order in which a
+disk's contact forces are summed does not depend on when the list was built, and the
+tangential-spring history is carried across rebuilds by merging on that key
+(:func:`carry_history`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def fold(pos, image, width, height):
+    """Fold positions into the box in place, counting the periods into ``image``.
+
+    Args:
+        pos: (N, 2) positions [m], modified in place.
+        image: (N, 2) int64 image counts, modified in place.
+        width: x period [m].
+        height: y period [m], or 0 for a non-periodic y.
+    """
+    for i in range(pos.shape[0]):
+        k = np.floor(pos[i, 0] / width)
+        if k != 0.0:
+            pos[i, 0] -= k * width
+            image[i, 0] += np.int64(k)
+        if height > 0.0:
+            k = np.floor(pos[i, 1] / height)
+            if k != 0.0:
+                pos[i, 1] -= k * height
+                image[i, 1] += np.int64(k)
+
+
+@njit(cache=True)
+def _sort_row(keys, a, b, c, lo, hi):
+    """Insertion sort of rows lo..hi-1 of (keys, a, b, c) by keys (rows are short)."""
+    for p in range(lo + 1, hi):
+        k, x, y, z = keys[p], a[p], b[p], c[p]
+        q = p - 1
+        while q >= lo and keys[q] > k:
+            keys[q + 1], a[q + 1], b[q + 1], c[q + 1] = keys[q], a[q], b[q], c[q]
+            q -= 1
+        keys[q + 1], a[q + 1], b[q + 1], c[q + 1] = k, x, y, z
+
+
+@njit(cache=True)
+def _build_cells(pos, radius, width, height, skin, capacity):
+    """Cell-list pair search; returns (count, pairs, shift); count > capacity on overflow."""
+    n = pos.shape[0]
+    rmax = radius.max()
+    cell = 2.0 * rmax + skin
+    nx = int(np.floor(width / cell))
+    if height > 0.0:
+        ymin = 0.0
+        ny = int(np.floor(height / cell))
+    else:
+        ymin = pos[:, 1].min()
+        ny = int(np.floor((pos[:, 1].max() - ymin) / cell)) + 1
+    cw = width / nx
+    ch = height / ny if height > 0.0 else cell
+    cx = np.empty(n, np.int64)
+    cy = np.empty(n, np.int64)
+    head = np.zeros(nx * ny + 1, np.int64)
+    for i in range(n):
+        a = min(int(pos[i, 0] / cw), nx - 1)
+        b = min(int((pos[i, 1] - ymin) / ch), ny - 1)
+        cx[i] = max(a, 0)
+        cy[i] = max(b, 0)
+        head[cx[i] * ny + cy[i] + 1] += 1
+    for c in range(nx * ny):
+        head[c + 1] += head[c]
+    order = np.empty(n, np.int64)
+    fill = head[:-1].copy()
+    for i in range(n):
+        c = cx[i] * ny + cy[i]
+        order[fill[c]] = i
+        fill[c] += 1
+    pairs = np.empty((capacity, 2), np.int64)
+    shift = np.empty((capacity, 2), np.int64)
+    keys = np.empty(capacity, np.int64)
+    count = 0
+    for i in range(n):
+        start = count
+        for dxc in range(-1, 2):
+            gx = cx[i] + dxc
+            sx = 0
+            if gx < 0:
+                gx += nx
+                sx = -1
+            elif gx >= nx:
+                gx -= nx
+                sx = 1
+            for dyc in range(-1, 2):
+                gy = cy[i] + dyc
+                sy = 0
+                if height > 0.0:
+                    if gy < 0:
+                        gy += ny
+                        sy = -1
+                    elif gy >= ny:
+                        gy -= ny
+                        sy = 1
+                elif gy < 0 or gy >= ny:
+                    continue
+                c = gx * ny + gy
+                for q in range(head[c], head[c + 1]):
+                    j = order[q]
+                    if j <= i:
+                        continue
+                    dx = pos[j, 0] + sx * width - pos[i, 0]
+                    dy = pos[j, 1] + sy * height - pos[i, 1]
+                    cut = radius[i] + radius[j] + skin
+                    if dx * dx + dy * dy < cut * cut:
+                        if count < capacity:
+                            pairs[count, 0] = i
+                            pairs[count, 1] = j
+                            shift[count, 0] = sx
+                            shift[count, 1] = sy
+                            keys[count] = j
+                        count += 1
+        if count <= capacity:
+            _sort_row(keys, pairs[:, 1], shift[:, 0], shift[:, 1], start, count)
+    return count, pairs, shift
+
+
+@njit(cache=True)
+def _build_all_pairs(pos, radius, width, height, skin, capacity):
+    """All-pairs search with minimum images (small boxes); same outputs as _build_cells."""
+    n = pos.shape[0]
+    pairs = np.empty((capacity, 2), np.int64)
+    shift = np.empty((capacity, 2), np.int64)
+    count = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            dx = pos[j, 0] - pos[i, 0]
+            sx = -np.round(dx / width)
+            dx += sx * width
+            dy = pos[j, 1] - pos[i, 1]
+            sy = 0.0
+            if height > 0.0:
+                sy = -np.round(dy / height)
+                dy += sy * height
+            cut = radius[i] + radius[j] + skin
+            if dx * dx + dy * dy < cut * cut:
+                if count < capacity:
+                    pairs[count, 0] = i
+                    pairs[count, 1] = j
+                    shift[count, 0] = np.int64(sx)
+                    shift[count, 1] = np.int64(sy)
+                count += 1
+    return count, pairs, shift
+
+
+def build(pos: np.ndarray, radius: np.ndarray, width: float, height: float, skin: float):
+    """Build the Verlet list of folded positions.
+
+    Args:
+        pos: (N, 2) positions folded into the box [m].
+        radius: (N,) radii [m].
+        width: x period [m]; must exceed 2 (2 r_max + skin).
+        height: y period [m], or 0 for a non-periodic y (base at y = 0).
+        skin: Verlet skin [m], >= 0.
+
+    Returns:
+        (pairs (P, 2) int64 with i < j sorted by (i, j), shift (P, 2) int64).
+    """
+    cut = 2.0 * float(radius.max()) + skin
+    for name, period in (("width", width), ("height", height)):
+        if period > 0.0 and period <= 2.0 * cut:
+            raise ValueError(f"box {name} {period:.6g} m must exceed twice the neighbour "
+                             f"cut-off 2*(2*r_max + skin) = {2 * cut:.6g} m")
+    small = width < 3.0 * cut or (height > 0.0 and height < 3.0 * cut)
+    search = _build_all_pairs if small else _build_cells
+    capacity = 8 * len(radius) + 16
+    while True:
+        count, pairs, shift = search(pos, radius, float(width), float(height), float(skin),
+                                     capacity)
+        if count <= capacity:
+            return pairs[:count].copy(), shift[:count].copy()
+        capacity = count + 16
+
+
+@njit(cache=True)
+def carry_history(old_pairs, old_xi, new_pairs, n):
+    """Tangential-spring history for a new list, taken from the old one by (i, j) key.
+
+    Args:
+        old_pairs: (P0, 2) int64 sorted by (i, j).
+        old_xi: (P0,) spring elongations [m].
+        new_pairs: (P1, 2) int64 sorted by (i, j).
+        n: number of disks (the key is i * n + j).
+
+    Returns:
+        (P1,) elongations [m]: the old value for pairs present in both lists, else 0.
+    """
+    xi = np.zeros(new_pairs.shape[0])
+    p = 0
+    for q in range(new_pairs.shape[0]):
+        key = new_pairs[q, 0] * n + new_pairs[q, 1]
+        while p < old_pairs.shape[0] and old_pairs[p, 0] * n + old_pairs[p, 1] < key:
+            p += 1
+        if p < old_pairs.shape[0] and old_pairs[p, 0] * n + old_pairs[p, 1] == key:
+            xi[q] = old_xi[p]
+    return xi
+
+
+@njit(cache=True)
+def disk_pair_index(pairs, n):
+    """CSR index of the pairs of each disk, in ascending pair order.
+
+    Returns:
+        (start (N+1,), entries (2P,)) where entries[start[k]:start[k+1]] are the pair
+        indices touching disk k, encoded as ``p`` when k is the pair's i and ``-p - 1`` when
+        k is its j.
+    """
+    start = np.zeros(n + 1, np.int64)
+    for p in range(pairs.shape[0]):
+        start[pairs[p, 0] + 1] += 1
+        start[pairs[p, 1] + 1] += 1
+    for k in range(n):
+        start[k + 1] += start[k]
+    fill = start[:-1].copy()
+    entries = np.empty(2 * pairs.shape[0], np.int64)
+    for p in range(pairs.shape[0]):
+        i = pairs[p, 0]
+        j = pairs[p, 1]
+        entries[fill[i]] = p
+        fill[i] += 1
+        entries[fill[j]] = -p - 1
+        fill[j] += 1
+    return start, entries

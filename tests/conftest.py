@@ -1,0 +1,49 @@
+"""Shared factories for the engine tests."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from diskpile.box import Box
+from diskpile.state import disks
+
+#: the paper's Table 1 in SI
+R8, R76 = 0.0040, 0.0038
+AREAL = 1060.0 * 0.006  # kg/m^2
+DT = 3.16e-7
+
+
+def jittered_packing(rng, nx, ny, box_height=None, spacing=0.995, jitter=0.003,
+                     lift=None):
+    """A dense, slightly overlapping bidisperse packing on a square grid.
+
+    Returns (box, pos (N, 2), radius (N,)). Neighbours overlap by up to a few 0.1 % of a
+    radius, so every kernel branch (touching, apart, sliding, sticking) is exercised.
+    """
+    a = 2 * R8 * spacing
+    width = nx * a
+    height = ny * a if box_height is None else box_height
+    box = Box(width, height if box_height is not False else None)
+    gx, gy = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+    pos = np.stack([(gx.ravel() + 0.5) * a, (gy.ravel() + 0.5) * a], axis=1)
+    pos += rng.uniform(-jitter, jitter, pos.shape) * a
+    if lift is not None:
+        pos[:, 1] += lift
+    radius = np.where(rng.random(len(pos)) < 0.5, R8, R8 * 0.999)
+    return box, pos, radius
+
+
+@pytest.fixture
+def rng():
+    """A seeded generator (each test gets the same fresh stream)."""
+    return np.random.default_rng(12345)
+
+
+def random_state(rng, nx=8, ny=6, periodic_y=True):
+    """A jittered packing with random velocities and spins (m/s, rad/s of order 0.05)."""
+    box, pos, radius = jittered_packing(rng, nx, ny, box_height=None if periodic_y else False,
+                                        lift=-R8 * 0.8 if not periodic_y else None)
+    vel = rng.normal(0, 0.05, pos.shape)
+    omega = rng.normal(0, 5.0, len(radius))
+    return disks(box, pos, radius, AREAL, vel=vel, omega=omega)

@@ -1,0 +1,120 @@
+"""Each numba kernel against its plain NumPy twin in tests/naive.py."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from diskpile import kernel, neighbors
+from diskpile.box import Box
+from diskpile.law import ContactLaw
+
+import naive
+from conftest import random_state
+
+LAWS = [ContactLaw(), ContactLaw(mu=0.05, mu_base=0.02, eta_t=0.1),
+        ContactLaw(damping_ratio_n=0.2, mu=1e-3)]
+
+
+def _kernel_forces(st, law, xi_pairs, xi_base, gravity, dt):
+    height = st.box.height or 0.0
+    pairs, shift = neighbors.build(st.pos, st.radius, st.box.width, height, 0.2 * 0.004)
+    xi = np.array([xi_pairs.get((a, b), 0.0) for a, b in pairs])
+    out = [np.zeros((st.n, 2)), np.zeros(st.n)]
+    fn, ft = np.zeros(len(pairs)), np.zeros(len(pairs))
+    xb, fnb, ftb = xi_base.copy(), np.zeros(st.n), np.zeros(st.n)
+    kernel.compute_forces(st.pos, st.vel, st.omega, st.radius, st.mass, out[0], out[1],
+                          pairs, shift, xi, fn, ft, xb, fnb, ftb, st.box.width, height,
+                          np.asarray(gravity, float), law.as_array(), dt)
+    keys = [tuple(p) for p in pairs.tolist()]
+    return out[0], out[1], dict(zip(keys, xi)), dict(zip(keys, fn)), dict(zip(keys, ft)), \
+        xb, fnb, ftb
+
+
+@pytest.mark.parametrize("law", LAWS)
+@pytest.mark.parametrize("periodic_y", [True, False])
+def test_forces_match_numpy_twin(rng, law, periodic_y):
+    st = random_state(rng, periodic_y=periodic_y)
+    ref = naive.all_pairs(st.pos, st.radius, st.box.width, st.box.height or 0, 0.0)
+    # springs: random, large enough that some contacts slide and some stick
+    xi_pairs = {k: rng.normal(0, 2e-6) for k in ref}
+    xi_base = np.zeros(st.n) if periodic_y else rng.normal(0, 2e-6, st.n)
+    g = (0.3, -10.0)
+    got = _kernel_forces(st, law, xi_pairs, xi_base, g, 3.16e-7)
+    want = naive.forces(st.pos, st.vel, st.omega, st.radius, st.mass, xi_pairs, xi_base,
+                        st.box.width, st.box.height or 0, g, law, 3.16e-7)
+    fscale = np.abs(want[0]).max()
+    np.testing.assert_allclose(got[0], want[0], rtol=0, atol=1e-12 * fscale)
+    np.testing.assert_allclose(got[1], want[1], rtol=0, atol=1e-12 * fscale * 0.004)
+    assert len(want[2]) > 50, "the configuration should have many contacts"
+    for k in want[2]:            # touching pairs: springs and forces
+        assert got[2][k] == pytest.approx(want[2][k], rel=1e-12, abs=1e-20)
+        assert got[3][k] == pytest.approx(want[3][k], rel=1e-12, abs=1e-15 * fscale)
+        assert got[4][k] == pytest.approx(want[4][k], rel=1e-12, abs=1e-15 * fscale)
+    for k in set(got[2]) - set(want[2]):   # listed but apart: history cleared
+        assert got[2][k] == 0.0 and got[3][k] == 0.0
+    for a, b in zip(got[5:], want[5:]):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-20)
+    slides = sum(abs(want[4][k]) >= law.mu * want[3][k] * (1 - 1e-12) for k in want[2])
+    assert 0 < slides < len(want[2]), "both sticking and sliding contacts are exercised"
+
+
+@pytest.mark.parametrize("nx, ny, periodic_y", [(14, 10, True), (14, 10, False),
+                                                (4, 4, True), (30, 3, False)])
+def test_neighbor_search_matches_all_pairs(rng, nx, ny, periodic_y):
+    for trial in range(3):
+        st = random_state(rng, nx, ny, periodic_y=periodic_y)
+        pos = st.pos + rng.normal(0, 0.001, st.pos.shape)   # disorder beyond the grid
+        pos, _ = st.box.wrap(pos)
+        if not periodic_y:
+            pos[:, 1] = np.abs(pos[:, 1])
+        skin = 0.0008
+        h = st.box.height or 0.0
+        pairs, shift = neighbors.build(pos, st.radius, st.box.width, h, skin)
+        want = naive.all_pairs(pos, st.radius, st.box.width, h, skin)
+        got = [tuple(p) for p in pairs.tolist()]
+        assert len(got) == len(set(got)), "no duplicates"
+        assert set(got) == want
+        keys = pairs[:, 0] * st.n + pairs[:, 1]
+        assert np.all(np.diff(keys) > 0), "sorted by (i, j)"
+        # the shift gives the minimum image
+        d = pos[pairs[:, 1]] + shift * st.box.periods - pos[pairs[:, 0]]
+        np.testing.assert_allclose(d, st.box.min_image(d), atol=1e-15)
+
+
+def test_box_too_small_is_refused():
+    with pytest.raises(ValueError, match="box width"):
+        neighbors.build(np.zeros((2, 2)) + [[0.001, 0.01]], np.full(2, 0.004), 0.01, 0.0,
+                        0.001)
+
+
+def test_carry_history():
+    old = np.array([[0, 1], [0, 3], [2, 5], [4, 5]])
+    new = np.array([[0, 1], [1, 2], [2, 5], [3, 4], [4, 5]])
+    xi = neighbors.carry_history(old, np.array([1.0, 2.0, 3.0, 4.0]), new, 6)
+    np.testing.assert_array_equal(xi, [1.0, 0.0, 3.0, 0.0, 4.0])
+    empty = neighbors.carry_history(old[:0], np.zeros(0), new, 6)
+    np.testing.assert_array_equal(empty, np.zeros(5))
+
+
+def test_disk_pair_index_lists_pairs_in_order(rng):
+    st = random_state(rng)
+    pairs, _ = neighbors.build(st.pos, st.radius, st.box.width, st.box.height, 0.001)
+    start, entries = neighbors.disk_pair_index(pairs, st.n)
+    for k in range(st.n):
+        e = entries[start[k]:start[k + 1]]
+        p = np.where(e >= 0, e, -e - 1)
+        assert np.all(np.diff(p) > 0)
+        want = np.flatnonzero((pairs[:, 0] == k) | (pairs[:, 1] == k))
+        np.testing.assert_array_equal(p, want)
+        np.testing.assert_array_equal(e >= 0, pairs[p, 0] == k)
+
+
+def test_fold_counts_images():
+    pos = np.array([[-0.01, 0.5], [0.25, -0.3], [0.1, 0.1]])
+    image = np.zeros((3, 2), np.int64)
+    box = Box(0.2, 0.4)
+    want_pos, want_img = box.wrap(pos)
+    neighbors.fold(pos, image, 0.2, 0.4)
+    np.testing.assert_allclose(pos, want_pos, atol=1e-15)
+    np.testing.assert_array_equal(image, want_img)
