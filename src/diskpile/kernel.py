@@ -250,8 +250,13 @@ def compute_forces_parallel(pos, vel, omega, radius, mass, force, torque, pairs,
         force[i, 1] = fyi
         torque[i] = ti
         worst_disk[i] = wi
-    worst_i = np.argmax(worst_disk)
-    return worst_disk[worst_i], worst_i if worst_disk[worst_i] > 0.0 else -1
+    worst_i = -1
+    worst = 0.0
+    for i in range(n):
+        if worst_disk[i] > worst:
+            worst = worst_disk[i]
+            worst_i = i
+    return worst, worst_i
 
 
 @njit(cache=True)
@@ -289,6 +294,16 @@ def advance(pos, vel, theta, omega, force, torque, radius, mass, inertia, pairs,
             return done, REBUILD, -1, 0.0
 
 
+@njit(cache=True)
+def _first_true(flags):
+    """Index of the first True in a boolean array, or -1 (a plain loop: parfors would turn
+    ``any``/``argmax`` on booleans into a reduction numba cannot lower)."""
+    for i in range(flags.shape[0]):
+        if flags[i]:
+            return i
+    return -1
+
+
 @njit(cache=True, parallel=True)
 def _kick_drift_parallel(pos, vel, theta, omega, force, torque, mass, inertia, ref_pos, dt,
                          half_skin):
@@ -307,7 +322,7 @@ def _kick_drift_parallel(pos, vel, theta, omega, force, torque, mass, inertia, r
         ex = pos[i, 0] - ref_pos[i, 0]
         ey = pos[i, 1] - ref_pos[i, 1]
         moved[i] = ex * ex + ey * ey > h2
-    return moved.any()
+    return _first_true(moved) >= 0
 
 
 @njit(cache=True, parallel=True)
@@ -321,7 +336,7 @@ def _kick_parallel(vel, omega, force, torque, mass, inertia, dt):
         vel[i, 1] += hm * force[i, 1]
         omega[i] += 0.5 * dt * torque[i] / inertia[i]
         bad[i] = not (abs(vel[i, 0]) + abs(vel[i, 1]) + abs(omega[i]) < np.inf)
-    return np.argmax(bad) if bad.any() else -1
+    return _first_true(bad)
 
 
 @njit(cache=True)
