@@ -1,0 +1,63 @@
+"""The ``diskpile`` command line.
+
+Subcommands are registered in :data:`COMMANDS` as ``(name, module)``. Each module is imported
+only when the parser is built and provides ``add_arguments(parser)`` and ``run(args)``; the
+first line of its docstring is the subcommand's help. ``run`` may return an exit status.
+
+Errors of the library (:class:`diskpile.config.ConfigError`, :class:`CLIError`, and any
+``ValueError`` or ``OSError``) end the command with one line ``diskpile: error: <message>``
+on stderr and exit status 2; ``--traceback`` also prints the traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import traceback
+from collections.abc import Sequence
+
+__all__ = ["COMMANDS", "CLIError", "build_parser", "main"]
+
+COMMANDS = [
+    ("config", "diskpile.cli.config"),
+]
+
+
+class CLIError(Exception):
+    """A usage error detected by a subcommand; reported as one line, exit status 2."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The top-level parser with every registered subcommand."""
+    parser = argparse.ArgumentParser(
+        prog="diskpile", description="DEM experiments on 2D piles of frictional disks.")
+    parser.add_argument("-T", "--traceback", action="store_true",
+                        help="print the full traceback of an error")
+    subparsers = parser.add_subparsers(title="commands", dest="command", metavar="COMMAND",
+                                       required=True)
+    for name, module_name in COMMANDS:
+        module = importlib.import_module(module_name)
+        summary = (module.__doc__ or "").strip().splitlines()[0]
+        sub = subparsers.add_parser(name, help=summary, description=module.__doc__,
+                                    formatter_class=argparse.RawDescriptionHelpFormatter)
+        module.add_arguments(sub)
+        sub.set_defaults(run=module.run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line ``argv`` (default ``sys.argv[1:]``); return the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        return args.run(args) or 0
+    except (CLIError, ValueError, OSError) as err:
+        if args.traceback:
+            traceback.print_exc()
+        message = " ".join(str(err).split()) or type(err).__name__
+        print(f"diskpile: error: {message}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
