@@ -43,7 +43,7 @@ def rng():
 def random_state(rng, nx=8, ny=6, periodic_y=True):
     """A jittered packing with random velocities and spins (m/s, rad/s of order 0.05)."""
     box, pos, radius = jittered_packing(rng, nx, ny, box_height=None if periodic_y else False,
-                                        lift=-R8 * 0.8 if not periodic_y else None)
+                                        lift=-0.015 * R8 if not periodic_y else None)
     vel = rng.normal(0, 0.05, pos.shape)
     omega = rng.normal(0, 5.0, len(radius))
     return disks(box, pos, radius, AREAL, vel=vel, omega=omega)

@@ -16,16 +16,23 @@ LAWS = [ContactLaw(), ContactLaw(mu=0.05, mu_base=0.02, eta_t=0.1),
         ContactLaw(damping_ratio_n=0.2, mu=1e-3)]
 
 
-def _kernel_forces(st, law, xi_pairs, xi_base, gravity, dt):
+def _kernel_forces(st, law, xi_pairs, xi_base, gravity, dt, parallel):
     height = st.box.height or 0.0
     pairs, shift = neighbors.build(st.pos, st.radius, st.box.width, height, 0.2 * 0.004)
     xi = np.array([xi_pairs.get((a, b), 0.0) for a, b in pairs])
     out = [np.zeros((st.n, 2)), np.zeros(st.n)]
     fn, ft = np.zeros(len(pairs)), np.zeros(len(pairs))
     xb, fnb, ftb = xi_base.copy(), np.zeros(st.n), np.zeros(st.n)
-    kernel.compute_forces(st.pos, st.vel, st.omega, st.radius, st.mass, out[0], out[1],
-                          pairs, shift, xi, fn, ft, xb, fnb, ftb, st.box.width, height,
-                          np.asarray(gravity, float), law.as_array(), dt)
+    start, entries = neighbors.disk_pair_index(pairs, st.n)
+    vel, omega = st.vel.copy(), st.omega.copy()   # the kernel kicks them by dt/2
+    row = np.searchsorted(pairs[:, 0], np.arange(st.n + 1))
+    bad = kernel.compute_forces(st.pos, vel, omega, st.radius, st.mass, 1 / st.mass,
+                                1 / st.inertia, out[0], out[1], pairs, row, shift, xi, fn, ft, xb, fnb, ftb, st.box.width,
+                                height, np.asarray(gravity, float), law.as_array(), dt, start,
+                                entries, np.zeros((2, len(pairs))), np.zeros(st.n, np.bool_),
+                                parallel)
+    assert bad == -1
+    np.testing.assert_allclose(vel, st.vel + 0.5 * dt * out[0] / st.mass[:, None], rtol=1e-14)
     keys = [tuple(p) for p in pairs.tolist()]
     return out[0], out[1], dict(zip(keys, xi)), dict(zip(keys, fn)), dict(zip(keys, ft)), \
         xb, fnb, ftb
@@ -33,14 +40,15 @@ def _kernel_forces(st, law, xi_pairs, xi_base, gravity, dt):
 
 @pytest.mark.parametrize("law", LAWS)
 @pytest.mark.parametrize("periodic_y", [True, False])
-def test_forces_match_numpy_twin(rng, law, periodic_y):
+@pytest.mark.parametrize("parallel", [False, True])
+def test_forces_match_numpy_twin(rng, law, periodic_y, parallel):
     st = random_state(rng, periodic_y=periodic_y)
     ref = naive.all_pairs(st.pos, st.radius, st.box.width, st.box.height or 0, 0.0)
     # springs: random, large enough that some contacts slide and some stick
     xi_pairs = {k: rng.normal(0, 2e-6) for k in ref}
     xi_base = np.zeros(st.n) if periodic_y else rng.normal(0, 2e-6, st.n)
     g = (0.3, -10.0)
-    got = _kernel_forces(st, law, xi_pairs, xi_base, g, 3.16e-7)
+    got = _kernel_forces(st, law, xi_pairs, xi_base, g, 3.16e-7, parallel)
     want = naive.forces(st.pos, st.vel, st.omega, st.radius, st.mass, xi_pairs, xi_base,
                         st.box.width, st.box.height or 0, g, law, 3.16e-7)
     fscale = np.abs(want[0]).max()

@@ -94,6 +94,8 @@ class Engine:
         for name in ("pos", "image", "vel", "theta", "omega", "radius", "mass", "inertia",
                      "force", "torque"):
             setattr(self, "_" + name, np.array(getattr(state, name), copy=True))
+        self._inv_mass = 1.0 / self._mass
+        self._inv_inertia = 1.0 / self._inertia
         nb = state.neighbors
         if nb is None:
             self.skin = float(0.2 * state.radius.max() if skin is None else skin)
@@ -129,17 +131,22 @@ class Engine:
         self._index()
 
     def _index(self):
-        if self.threads > 1:
-            self._start, self._entries = neighbors.disk_pair_index(self._pairs,
-                                                                   len(self._radius))
-            self._scratch = [np.zeros(len(self._pairs)) for _ in range(4)]
+        n = len(self._radius)
+        self._start, self._entries = neighbors.disk_pair_index(self._pairs, n)
+        self._row = np.searchsorted(self._pairs[:, 0], np.arange(n + 1))
+        self._scratch = np.zeros((2, len(self._pairs)))
 
     def _compute_forces(self):
-        kernel.compute_forces(self._pos, self._vel, self._omega, self._radius, self._mass,
-                              self._force, self._torque, self._pairs, self._shift, self._xi,
-                              self._fn, self._ft, self._xi_base, self._fn_base,
-                              self._ft_base, self._width, self._height,
-                              self._g, self._law, 0.0)
+        bad = kernel.compute_forces(self._pos, self._vel, self._omega, self._radius,
+                                    self._mass, self._inv_mass, self._inv_inertia,
+                                    self._force, self._torque, self._pairs, self._row,
+                                    self._shift, self._xi, self._fn, self._ft,
+                                    self._xi_base, self._fn_base, self._ft_base, self._width,
+                                    self._height, self._g, self._law, 0.0, self._start,
+                                    self._entries, self._scratch,
+                                    np.zeros(len(self._radius), np.bool_), False)
+        if bad >= 0:
+            self._blow_up(bad)
 
     # -- stepping -----------------------------------------------------------------------
     def set_gravity(self, g):
@@ -166,32 +173,34 @@ class Engine:
             numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))
         while left > 0 or self._pending:
             args = (self._pos, self._vel, self._theta, self._omega, self._force,
-                    self._torque, self._radius, self._mass, self._inertia, self._pairs,
-                    self._shift, self._xi, self._fn, self._ft, self._xi_base, self._fn_base,
+                    self._torque, self._radius, self._mass, self._inv_mass,
+                    self._inv_inertia, self._pairs, self._row, self._shift, self._xi, self._fn, self._ft, self._xi_base, self._fn_base,
                     self._ft_base, self._ref, self._width, self._height, g, self._law,
-                    self.dt, half, left, self._pending)
-            if self.threads > 1:
-                done, status, disk, worst = kernel.advance_parallel(
-                    *args, self._start, self._entries, *self._scratch)
-            else:
-                done, status, disk, worst = kernel.advance(*args)
+                    self.dt, half, left, self._pending, self._start, self._entries,
+                    self._scratch, self.threads > 1)
+            done, status, disk = kernel.advance(*args)
             left -= done
             self._step += done
             self._time += done * self.dt
             self._pending = status == kernel.REBUILD
             if status == kernel.REBUILD:
                 self._rebuild()
-            elif status != kernel.OK:
-                self._blow_up(status, disk, worst)
+            elif status == kernel.BAD:
+                self._blow_up(disk)
         return int(nsteps)
 
-    def _blow_up(self, status, disk, worst):
+    def _blow_up(self, disk):
         where = f"at step {self._step} (t = {self._time:.6g} s), disk {disk}"
-        if status == kernel.OVERLAP:
-            why = (f"overlap {100 * worst:.2g} % of its radius exceeds "
-                   f"{100 * kernel.MAX_OVERLAP:g} %")
-        else:
+        delta, base = overlaps(self.state())
+        pairs = self._pairs
+        mine = (pairs[:, 0] == disk) | (pairs[:, 1] == disk)
+        rmin = np.minimum(self._radius[pairs[:, 0]], self._radius[pairs[:, 1]])
+        worst = max(np.max(delta[mine] / rmin[mine], initial=0.0), base[disk] / self._radius[disk])
+        if not np.all(np.isfinite(self._vel[disk])) or not np.isfinite(self._omega[disk]):
             why = "non-finite velocity"
+        else:
+            why = (f"overlap {100 * worst:.3g} % of a radius exceeds "
+                   f"{100 * kernel.MAX_OVERLAP:g} %")
         raise BlowUpError(f"{why} {where}: dt = {self.dt:.3g} s is likely too large for "
                           f"kn = {self.law.kn:.3g} N/m (or the stiffness too small for the "
                           f"load)")

@@ -11,10 +11,10 @@ tangential-spring history is carried across rebuilds by merging on that key
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from ._jit import jit
 
 
-@njit(cache=True)
+@jit()
 def fold(pos, image, width, height):
     """Fold positions into the box in place, counting the periods into ``image``.
 
@@ -36,7 +36,7 @@ def fold(pos, image, width, height):
                 image[i, 1] += np.int64(k)
 
 
-@njit(cache=True)
+@jit()
 def _sort_row(keys, a, b, c, lo, hi):
     """Insertion sort of rows lo..hi-1 of (keys, a, b, c) by keys (rows are short)."""
     for p in range(lo + 1, hi):
@@ -48,7 +48,7 @@ def _sort_row(keys, a, b, c, lo, hi):
         keys[q + 1], a[q + 1], b[q + 1], c[q + 1] = k, x, y, z
 
 
-@njit(cache=True)
+@jit()
 def _build_cells(pos, radius, width, height, skin, capacity):
     """Cell-list pair search; returns (count, pairs, shift); count > capacity on overflow."""
     n = pos.shape[0]
@@ -128,7 +128,7 @@ def _build_cells(pos, radius, width, height, skin, capacity):
     return count, pairs, shift
 
 
-@njit(cache=True)
+@jit()
 def _build_all_pairs(pos, radius, width, height, skin, capacity):
     """All-pairs search with minimum images (small boxes); same outputs as _build_cells."""
     n = pos.shape[0]
@@ -185,7 +185,7 @@ def build(pos: np.ndarray, radius: np.ndarray, width: float, height: float, skin
         capacity = count + 16
 
 
-@njit(cache=True)
+@jit()
 def carry_history(old_pairs, old_xi, new_pairs, n):
     """Tangential-spring history for a new list, taken from the old one by (i, j) key.
 
@@ -209,7 +209,7 @@ def carry_history(old_pairs, old_xi, new_pairs, n):
     return xi
 
 
-@njit(cache=True)
+@jit()
 def disk_pair_index(pairs, n):
     """CSR index of the pairs of each disk, in ascending pair order.
 

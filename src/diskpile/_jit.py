@@ -1,0 +1,25 @@
+"""The one place where numba compilation options are set for every kernel.
+
+``error_model="numpy"`` makes a float division by zero give inf/nan instead of raising.
+That matters for speed, not only semantics: a function that may raise keeps numba from
+eliding the reference counting of its array arguments, which made a call of a helper
+taking arrays cost ~80 ns (measured, 2026-12). Helpers called inside loops therefore
+take scalars only; kernels validate their inputs at the Python boundary.
+
+numba's on-disk cache is keyed on each kernel's own source file: after changing the options
+here, delete the ``*.nbi``/``*.nbc`` files under ``src/diskpile/__pycache__``.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+#: LLVM fast-math flags: none. Even fused multiply-add contraction alone is applied
+#: differently to the serial and the multithreaded loops and breaks their bit-identical
+#: results (measured: 1e-14 relative differences), for a ~10 % gain.
+FASTMATH = False
+
+
+def jit(parallel: bool = False):
+    """``numba.njit`` with the project's options (cached, NumPy error model)."""
+    return njit(cache=True, error_model="numpy", parallel=parallel, fastmath=FASTMATH)
