@@ -272,3 +272,23 @@ def test_saved_state_continues_bit_for_bit(rng):
     again.step(9_000)
     for f in ("pos", "vel", "omega", "image"):
         np.testing.assert_array_equal(getattr(eng.state(), f), getattr(again.state(), f))
+
+
+def test_added_disks_keep_the_old_springs(rng):
+    box, pos, radius = jittered_packing(rng, 10, 2, box_height=False, spacing=1.03,
+                                        jitter=0.02, lift=0.002)
+    eng = Engine(disks(box, pos, radius, AREAL), ContactLaw(), dt=3.16e-6, gravity=G)
+    eng.step(20_000)
+    before = eng.state()
+    from diskpile.state import add_disks
+    grown = add_disks(before, [[0.02, 0.05], [0.05, 0.05]], [R8, R76], AREAL)
+    eng2 = Engine(grown, ContactLaw(), dt=3.16e-6, gravity=G)
+    after = eng2.state()
+    assert after.n == before.n + 2
+    old = {tuple(p): x for p, x in zip(before.neighbors.pairs.tolist(), before.neighbors.xi)}
+    new = {tuple(p): x for p, x in zip(after.neighbors.pairs.tolist(), after.neighbors.xi)}
+    assert any(x != 0 for x in old.values())
+    for k, x in old.items():
+        assert new.get(k, 0.0) == x
+    np.testing.assert_array_equal(after.neighbors.xi_base[:before.n], before.neighbors.xi_base)
+    np.testing.assert_allclose(after.force[-2:], (grown.mass[-2:, None] * [0.0, -G]))

@@ -64,8 +64,11 @@ class Engine:
     """Velocity-Verlet DEM of disks with the linear spring-dashpot-Coulomb law.
 
     Args:
-        state: initial :class:`State` (its forces are recomputed when it has no neighbour
-            list yet, else taken as they are, so a saved State continues bit for bit).
+        state: initial :class:`State`. When it carries a neighbour list for all its disks,
+            its forces and list are taken as they are, so a saved State continues bit for
+            bit; otherwise (a new State, or disks appended by
+            :func:`diskpile.state.add_disks`) the list is rebuilt, carrying the springs of
+            the pairs it had, and the forces are evaluated afresh.
         law: the :class:`ContactLaw`.
         dt: time step [s].
         gravity: acceleration of gravity [m/s^2]: a number g acting along -y, or a
@@ -97,10 +100,14 @@ class Engine:
         self._inv_mass = 1.0 / self._mass
         self._inv_inertia = 1.0 / self._inertia
         nb = state.neighbors
-        if nb is None:
-            self.skin = float(0.2 * state.radius.max() if skin is None else skin)
-            self._rebuild()
+        if nb is None or len(nb.ref_pos) != state.n:
+            self.skin = float(0.2 * state.radius.max() if skin is None
+                              else skin if nb is None else nb.skin)
             self._xi_base = np.zeros(state.n)
+            if nb is not None:
+                self._pairs, self._xi = nb.pairs, nb.xi
+                self._xi_base[:len(nb.xi_base)] = nb.xi_base
+            self._rebuild()
             self._fn_base = np.zeros(state.n)
             self._ft_base = np.zeros(state.n)
             self._compute_forces()

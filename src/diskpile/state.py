@@ -139,3 +139,17 @@ def disks(box: Box, pos, radius, areal_density: float, vel=None, omega=None) -> 
     return State(box=box, pos=folded, image=image, vel=vel, theta=np.zeros(n), omega=omega,
                  radius=radius, mass=mass, inertia=0.5 * mass * radius**2,
                  force=np.zeros((n, 2)), torque=np.zeros(n))
+
+
+def add_disks(state: State, pos, radius, areal_density: float, vel=None) -> State:
+    """Append disks (at rest unless ``vel`` is given) to a State.
+
+    The old disks keep their indices, and their contact springs survive: an
+    :class:`~diskpile.engine.Engine` built on the result rebuilds the neighbour list and
+    carries the springs over. Args as for :func:`disks`.
+    """
+    new = disks(state.box, pos, radius, areal_density, vel=vel)
+    cat = {f: np.concatenate([getattr(state, f), getattr(new, f)])
+           for f in ("pos", "image", "vel", "theta", "omega", "radius", "mass", "inertia",
+                     "force", "torque")}
+    return state.replace(**cat, contacts=None)

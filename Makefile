@@ -1,0 +1,28 @@
+# diskpile: the two set-up commands are `make reproduce` and `make test`.
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: test bench reproduce clean venv
+
+venv: $(STAMP)
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[test]'
+	touch $(STAMP)
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/engine.py --write BENCHMARKS.md
+
+reproduce: $(STAMP)
+	$(BIN)/diskpile demo --out results/demo
+
+clean:
+	rm -rf results build *.egg-info
+	find src -name '__pycache__' -prune -exec rm -rf {} +
