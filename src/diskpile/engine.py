@@ -238,6 +238,16 @@ class Engine:
                                             self._fn_base.copy(), self._ft_base.copy()),
                      time=self._time, step=self._step)
 
+    @property
+    def steps(self) -> int:
+        """Steps taken since the start of the run (the State's ``step``)."""
+        return self._step
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return self._time
+
     def diagnostics(self) -> Diagnostics:
         """Diagnostics of the current state."""
         return diagnostics(self.state(), self.law, self.gravity)
