@@ -72,7 +72,8 @@ def test_round_trip(cfg):
 
 def test_to_dict_uses_toml_names():
     d = RunConfig().to_dict()
-    assert list(d) == ["seed", "particles", "contact", "box", "gravity", "integration", "units"]
+    assert list(d) == ["seed", "particles", "contact", "box", "gravity", "integration", "units",
+                       "deposition", "relax", "perturb", "output"]
     assert d["particles"]["diameters"] == [0.0076, 0.008]
 
 

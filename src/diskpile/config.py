@@ -52,11 +52,15 @@ __all__ = [
     "BoxConfig",
     "ConfigError",
     "ContactConfig",
+    "DepositionConfig",
     "GravityConfig",
     "IntegrationConfig",
+    "OutputConfig",
     "PairCollision",
     "ParticlesConfig",
+    "PerturbConfig",
     "Range",
+    "RelaxConfig",
     "RunConfig",
     "Section",
     "UnitsConfig",
@@ -352,6 +356,116 @@ class UnitsConfig(Section):
 
 
 @dataclass(frozen=True)
+class DepositionConfig(Section):
+    """``[deposition]``: disks released layer by layer under gravity.
+
+    Each layer is placed at random non-overlapping positions in a band of height
+    ``band_dmax`` whose bottom lies ``gap_dmax`` above the current pile top, at rest. The
+    sizes of all ``particles.n`` disks are drawn once, in the configured fractions, and
+    shuffled; layer k takes the next ``per_layer`` of them (the last layer takes what is
+    left). The next layer is released once the maximum disk speed has fallen below
+    ``settle_speed`` or ``max_layer_time`` has passed since the last release.
+
+    Attributes
+    ----------
+    per_layer : int
+        Disks per layer, >= 1 (default 25: 20 layers of 25, the last trimmed to 20).
+    band_dmax : float
+        Height of the release band in units of the largest diameter [-], > 0.
+    gap_dmax : float
+        Gap between the pile top and the band, in largest diameters [-], >= 0.
+    settle_speed : float
+        Speed below which the pile counts as nearly settled [m/s], > 0.
+    min_layer_time, max_layer_time : float
+        Shortest and longest time between two releases [s].
+    """
+
+    key: ClassVar[str] = "deposition"
+    per_layer: int = _field(25, AT_LEAST_ONE)
+    band_dmax: float = _field(3.0, POSITIVE)
+    gap_dmax: float = _field(0.5, NON_NEGATIVE)
+    settle_speed: float = _field(0.03, POSITIVE)
+    min_layer_time: float = _field(0.05, NON_NEGATIVE)
+    max_layer_time: float = _field(0.3, POSITIVE)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not self.min_layer_time <= self.max_layer_time:
+            raise ConfigError(
+                f"deposition.min_layer_time = {self.min_layer_time!r}: must be <= "
+                f"deposition.max_layer_time = {self.max_layer_time!r}")
+
+
+@dataclass(frozen=True)
+class RelaxConfig(Section):
+    """``[relax]``: the rule for "at rest", applied after deposition and after the gravity
+    change. All criteria concern the force-carrying disks (those with at least
+    ``rattler_contacts`` contacts, base included); the others are rattlers, counted and
+    reported, excluded from the criteria (a lone disk can roll on the flat base forever).
+
+    Attributes
+    ----------
+    unbalanced : float
+        Bound on mean |net force| / mean |contact force| [-], > 0.
+    max_speed : float
+        Bound on the largest speed of a force-carrying disk [m/s], > 0.
+    kinetic_per_disk : float
+        Bound on their mean kinetic energy (translation + rotation) [J], > 0.
+    hold_time : float
+        The criteria must hold at every check for this long [s], >= 0.
+    max_time : float
+        Give up after this long [s] with status "not at rest", > 0.
+    check_every : int
+        Steps between two checks (and progress updates), >= 1.
+    rattler_contacts : int
+        Disks with fewer contacts than this are rattlers (default 2), >= 1.
+    """
+
+    key: ClassVar[str] = "relax"
+    unbalanced: float = _field(1e-4, POSITIVE)
+    max_speed: float = _field(1e-4, POSITIVE)
+    kinetic_per_disk: float = _field(1e-12, POSITIVE)
+    hold_time: float = _field(0.01, NON_NEGATIVE)
+    max_time: float = _field(5.0, POSITIVE)
+    check_every: int = _field(2000, AT_LEAST_ONE)
+    rattler_contacts: int = _field(2, AT_LEAST_ONE)
+
+
+@dataclass(frozen=True)
+class PerturbConfig(Section):
+    """``[perturb]``: the gravity change applied to the pile at rest.
+
+    Attributes
+    ----------
+    factor : float
+        New gravity / old gravity [-], > 0 (the paper: 0.9, a 10 % reduction).
+    mode : {"step", "ramp"}
+        Change at once, or linearly over ``ramp_time``.
+    ramp_time : float
+        Duration of the ramp [s], >= 0 (used with mode = "ramp").
+    """
+
+    key: ClassVar[str] = "perturb"
+    factor: float = _field(0.9, POSITIVE)
+    mode: Literal["step", "ramp"] = "step"
+    ramp_time: float = _field(0.05, NON_NEGATIVE)
+
+
+@dataclass(frozen=True)
+class OutputConfig(Section):
+    """``[output]``.
+
+    Attributes
+    ----------
+    checkpoint_every : int
+        Steps between two checkpoints of a running protocol, >= 1.
+    """
+
+    key: ClassVar[str] = "output"
+    checkpoint_every: int = _field(200_000, AT_LEAST_ONE)
+
+
+@dataclass(frozen=True)
 class PairCollision:
     """Normal collision of one pair kind, for reports.
 
@@ -398,6 +512,8 @@ class RunConfig(Section):
         The ``[particles]``, ``[contact]``, ``[box]``, ``[gravity]``, ``[integration]`` tables.
     units_config : UnitsConfig
         The ``[units]`` table; :attr:`units` is the resulting unit system.
+    deposition, relax, perturb, output : Section
+        The protocol: ``[deposition]``, ``[relax]``, ``[perturb]``, ``[output]``.
     """
 
     key: ClassVar[str] = ""
@@ -408,6 +524,10 @@ class RunConfig(Section):
     gravity: GravityConfig = field(default_factory=GravityConfig)
     integration: IntegrationConfig = field(default_factory=IntegrationConfig)
     units_config: UnitsConfig = field(default_factory=UnitsConfig)
+    deposition: DepositionConfig = field(default_factory=DepositionConfig)
+    relax: RelaxConfig = field(default_factory=RelaxConfig)
+    perturb: PerturbConfig = field(default_factory=PerturbConfig)
+    output: OutputConfig = field(default_factory=OutputConfig)
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -4,9 +4,10 @@ Subcommands are registered in :data:`COMMANDS` as ``(name, module)``. Each modul
 only when the parser is built and provides ``add_arguments(parser)`` and ``run(args)``; the
 first line of its docstring is the subcommand's help. ``run`` may return an exit status.
 
-Errors of the library (:class:`diskpile.config.ConfigError`, :class:`CLIError`, and any
+Errors of the library (:class:`diskpile.errors.DiskpileError`, :class:`CLIError`, and any
 ``ValueError`` or ``OSError``) end the command with one line ``diskpile: error: <message>``
-on stderr and exit status 2; ``--traceback`` also prints the traceback.
+on stderr and exit status 2; ``--traceback`` also prints the traceback. Ctrl-C ends it with
+status 130.
 """
 
 from __future__ import annotations
@@ -17,10 +18,16 @@ import sys
 import traceback
 from collections.abc import Sequence
 
+from diskpile.errors import DiskpileError
+
 __all__ = ["COMMANDS", "CLIError", "build_parser", "main"]
 
 COMMANDS = [
     ("config", "diskpile.cli.config"),
+    ("run", "diskpile.cli.run"),
+    ("deposit", "diskpile.cli.deposit"),
+    ("relax", "diskpile.cli.relax"),
+    ("perturb", "diskpile.cli.perturb"),
 ]
 
 
@@ -51,7 +58,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.run(args) or 0
-    except (CLIError, ValueError, OSError) as err:
+    except KeyboardInterrupt:
+        print("diskpile: interrupted", file=sys.stderr)
+        return 130
+    except (CLIError, DiskpileError, ValueError, OSError) as err:
         if args.traceback:
             traceback.print_exc()
         message = " ".join(str(err).split()) or type(err).__name__

@@ -1,0 +1,72 @@
+"""Run the paper's whole protocol: deposit, relax, change gravity, relax again.
+
+  diskpile run CONFIG --out DIR [--quiet] [--threads N]
+
+Writes DIR/run.h5 (checkpointed every output.checkpoint_every steps). Started again with
+the same CONFIG and DIR, it resumes an interrupted run from its last checkpoint; a
+finished run is only summarised. Exit status 0 at rest, 1 when a relaxation ends
+"not at rest", 2 on bad input, 130 when interrupted (resume by running it again).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+
+from diskpile.config import RunConfig, load
+from diskpile.io import Run
+
+__all__ = ["add_arguments", "execute", "run", "with_threads"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """CONFIG, --out, and the shared options."""
+    parser.add_argument("config", help="TOML run configuration")
+    add_common(parser)
+
+
+def add_common(parser: argparse.ArgumentParser) -> None:
+    """--out, --quiet, --threads (shared by the stage commands)."""
+    parser.add_argument("--out", required=True, help="run folder (created; holds run.h5)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    parser.add_argument("--threads", type=int, default=None,
+                        help="engine threads (overrides integration.threads)")
+
+
+def with_threads(cfg: RunConfig, threads: int | None) -> RunConfig:
+    """``cfg`` with ``integration.threads`` replaced when ``threads`` is given."""
+    if threads is None:
+        return cfg
+    return dataclasses.replace(
+        cfg, integration=dataclasses.replace(cfg.integration, threads=threads))
+
+
+def execute(experiment) -> int:
+    """Run an :class:`~diskpile.protocol.Experiment`, print its summary, return the exit
+    status (1 when a stage ended not at rest)."""
+    from diskpile.protocol import summary
+
+    outcome = experiment.run()
+    print(summary(outcome.run))
+    return 1 if outcome.run.status == "not_at_rest" else 0
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute ``diskpile run``."""
+    from diskpile.protocol import Experiment
+
+    cfg = with_threads(load(args.config), args.threads)
+    return execute(Experiment(cfg, args.out, quiet=args.quiet))
+
+
+def source_stage(run_file: Run, name: str | None, default: str):
+    """The stored stage ``name`` (or ``default``, else the last one) of a run file."""
+    from diskpile.cli.main import CLIError
+
+    if not run_file.stages:
+        raise CLIError(f"{run_file.path}: holds no stored stage")
+    pick = name or (default if default in run_file.stages else list(run_file.stages)[-1])
+    if pick not in run_file.stages:
+        raise CLIError(f"{run_file.path}: no stage {pick!r}; it has "
+                       f"{', '.join(run_file.stages)}")
+    return pick, run_file.stages[pick]

@@ -1,0 +1,70 @@
+"""Layer-by-layer deposition: disk sizes, and random release positions above the pile.
+
+Everything random here takes an explicit ``numpy.random.Generator``; the protocol seeds one
+per layer from ``(seed, layer)``, so a resumed run draws exactly what an uninterrupted one
+draws without storing generator states.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .config import ConfigError, RunConfig
+
+#: random tries per disk before the release band is declared too crowded
+MAX_TRIES = 10_000
+
+
+def draw_radii(cfg: RunConfig, rng: np.random.Generator) -> np.ndarray:
+    """Radii [m] of all ``particles.n`` disks in release order, shape (n,).
+
+    The counts of each size follow ``particles.fractions`` exactly (largest-remainder
+    rounding: 495 disks at 0.5/0.5 give 248 and 247), then the order is shuffled.
+    """
+    p = cfg.particles
+    ideal = np.array(p.fractions) * p.n
+    counts = np.floor(ideal).astype(int)
+    rest = p.n - counts.sum()
+    counts[np.argsort(-(ideal - counts), kind="stable")[:rest]] += 1
+    radii = np.repeat(np.array(p.diameters) / 2, counts)
+    return rng.permutation(radii)
+
+
+def release_positions(radii: np.ndarray, floor: float, width: float, band: float,
+                      existing: np.ndarray | None, existing_radii: np.ndarray | None,
+                      rng: np.random.Generator) -> np.ndarray:
+    """Random non-overlapping centres (k, 2) [m] for disks of ``radii`` (k,) [m].
+
+    The disks lie entirely in the band ``floor <= y - r``, ``y + r <= floor + band``,
+    periodic in x with period ``width``, and overlap neither each other nor ``existing``
+    disks (which normally lie below ``floor`` anyway).
+
+    Raises:
+        ConfigError: naming ``deposition.band_dmax`` when the band is too crowded.
+    """
+    placed = [] if existing is None else list(map(tuple, existing))
+    prad = [] if existing_radii is None else list(existing_radii)
+    out = np.empty((len(radii), 2))
+    for k, r in enumerate(radii):
+        if band < 2 * r:
+            raise ConfigError(f"deposition.band_dmax: the release band ({band:.4g} m) is "
+                              f"lower than a disk diameter ({2 * r:.4g} m)")
+        pts = np.array(placed).reshape(-1, 2)
+        rr = np.array(prad)
+        for _ in range(MAX_TRIES):
+            x = rng.uniform(0.0, width)
+            y = rng.uniform(floor + r, floor + band - r)
+            if len(pts):
+                dx = pts[:, 0] - x
+                dx -= width * np.round(dx / width)
+                if np.any(dx**2 + (pts[:, 1] - y)**2 < (rr + r)**2):
+                    continue
+            break
+        else:
+            raise ConfigError(
+                f"deposition.band_dmax: no room for {len(radii)} disks in a release band of "
+                f"{band:.4g} m x {width:.4g} m; raise band_dmax or lower per_layer")
+        out[k] = x, y
+        placed.append((x, y))
+        prad.append(r)
+    return out

@@ -1,0 +1,78 @@
+"""The rule for "at rest": criteria on the force-carrying disks, rattlers counted apart.
+
+A disk is a *rattler* when it carries fewer than ``rattler_contacts`` force-carrying
+contacts (the base counts as one). Rattlers cannot be in a stable equilibrium (on a flat
+frictionless-in-rolling base a lone disk may roll forever), so they are excluded from the
+criteria, counted, and their largest speed is reported.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .config import RelaxConfig
+from .state import State
+
+
+@dataclass(frozen=True)
+class RestCriteria:
+    """The quantities the rule tests, at one instant.
+
+    Attributes:
+        unbalanced: mean |net force| over force-carrying disks / mean |contact force| [-].
+        max_speed: largest speed of a force-carrying disk [m/s].
+        kinetic_per_disk: their mean kinetic energy, translation + rotation [J].
+        rattlers: number of rattlers.
+        rattler_max_speed: largest rattler speed [m/s] (0 without rattlers).
+        contacts: force-carrying contacts, base included.
+    """
+
+    unbalanced: float
+    max_speed: float
+    kinetic_per_disk: float
+    rattlers: int
+    rattler_max_speed: float
+    contacts: int
+
+    def satisfied(self, rule: RelaxConfig) -> bool:
+        """True when every bound of ``rule`` holds (NaN never satisfies)."""
+        return bool(self.unbalanced < rule.unbalanced and self.max_speed < rule.max_speed
+                    and self.kinetic_per_disk < rule.kinetic_per_disk)
+
+    def as_dict(self) -> dict:
+        """Plain dict (for files and summaries)."""
+        return asdict(self)
+
+
+def contacts_per_disk(state: State) -> np.ndarray:
+    """(N,) number of force-carrying contacts of each disk, base included."""
+    c = state.contacts
+    carrying = c.fn > 0
+    pairs = state.neighbors.pairs[carrying]
+    k = np.bincount(pairs.ravel(), minlength=state.n)
+    return k + (c.fn_base > 0)
+
+
+def rest_criteria(state: State, rattler_contacts: int = 2) -> RestCriteria:
+    """Evaluate the rest criteria of a State (whose contacts are those of its last step)."""
+    c = state.contacts
+    k = contacts_per_disk(state)
+    rattler = k < rattler_contacts
+    carrying = ~rattler
+    speed = np.hypot(state.vel[:, 0], state.vel[:, 1])
+    fmag = np.concatenate([np.hypot(c.fn, c.ft)[c.fn > 0],
+                           np.hypot(c.fn_base, c.ft_base)[c.fn_base > 0]])
+    if carrying.any() and fmag.size:
+        net = np.hypot(state.force[carrying, 0], state.force[carrying, 1])
+        unbalanced = float(net.mean() / fmag.mean())
+        kin = 0.5 * (state.mass * speed**2 + state.inertia * state.omega**2)
+        max_speed = float(speed[carrying].max())
+        kinetic = float(kin[carrying].mean())
+    else:
+        unbalanced = max_speed = kinetic = float("nan")
+    return RestCriteria(unbalanced=unbalanced, max_speed=max_speed, kinetic_per_disk=kinetic,
+                        rattlers=int(rattler.sum()),
+                        rattler_max_speed=float(speed[rattler].max()) if rattler.any() else 0.0,
+                        contacts=int(fmag.size))

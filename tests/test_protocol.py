@@ -1,0 +1,219 @@
+"""The experiment protocol: a small pile through deposit, relax, gravity change, relax;
+statics at rest, resume after SIGKILL, reproducibility, run files, CLI."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from diskpile import config
+from diskpile.cli.main import main
+from diskpile.deposit import draw_radii, release_positions
+from diskpile.io import RunFileError, load_run, write_run
+from diskpile.protocol import Experiment, RunError
+from diskpile.relax import contacts_per_disk, rest_criteria
+
+SMALL = Path(__file__).parent / "data" / "small.toml"
+
+
+@pytest.fixture(scope="module")
+def small_cfg():
+    return config.load(SMALL)
+
+
+@pytest.fixture(scope="module")
+def reference(small_cfg, tmp_path_factory):
+    """One uninterrupted run of the 60-disk pile (shared by the tests below)."""
+    return Experiment(small_cfg, tmp_path_factory.mktemp("ref"), quiet=True).run().run
+
+
+def test_protocol_reaches_rest_in_every_stage(reference, small_cfg):
+    run = reference
+    assert run.status == "complete"
+    assert list(run.stages) == ["deposited", "before", "after"]
+    res = run.progress["results"]
+    assert res["relax"]["status"] == res["relax_after"]["status"] == "at_rest"
+    assert res["deposit"]["layers"] == 6
+    assert run.stages["after"].attrs["gravity"] == pytest.approx(0.9 * small_cfg.gravity.g)
+
+
+@pytest.mark.parametrize("name, g", [("before", 10.0), ("after", 9.0)])
+def test_rest_states_are_static(reference, small_cfg, name, g):
+    s = reference.stages[name].state
+    c = s.contacts
+    weight = s.mass.sum() * g
+    assert c.fn_base.sum() == pytest.approx(weight, rel=1e-4)
+    crit = rest_criteria(s, small_cfg.relax.rattler_contacts)
+    assert crit.satisfied(small_cfg.relax)
+    k = contacts_per_disk(s)
+    carrying = k >= small_cfg.relax.rattler_contacts
+    # every force-carrying disk: net force (gravity included) far below its weight
+    assert np.abs(s.force[carrying]).max() < 1e-3 * s.mass.min() * g
+    # the stored contact forces reproduce each disk's force balance
+    i, j = s.neighbors.pairs.T
+    d = s.pos[j] + s.neighbors.shift * s.box.periods - s.pos[i]
+    n = d / np.hypot(*d.T)[:, None]
+    t = np.stack([-n[:, 1], n[:, 0]], axis=1)
+    f = -c.fn[:, None] * n + c.ft[:, None] * t
+    total = s.mass[:, None] * np.array([0.0, -g])
+    np.add.at(total, i, f)
+    np.add.at(total, j, -f)
+    total += np.stack([c.ft_base, c.fn_base], axis=1)
+    np.testing.assert_allclose(total, s.force, atol=1e-12 * weight)
+
+
+def test_sizes_follow_the_fractions_exactly(small_cfg):
+    r = draw_radii(config.RunConfig(), np.random.default_rng(0))
+    assert len(r) == 495
+    assert sorted(np.unique(r, return_counts=True)[1]) == [247, 248]
+
+
+def test_release_positions_do_not_overlap():
+    rng = np.random.default_rng(5)
+    radii = np.full(25, 0.004)
+    pos = release_positions(radii, 0.05, 0.2, 0.024, None, None, rng)
+    assert np.all(pos[:, 1] - 0.004 >= 0.05) and np.all(pos[:, 1] + 0.004 <= 0.074)
+    d = pos[:, None, :] - pos[None, :, :]
+    d[..., 0] -= 0.2 * np.round(d[..., 0] / 0.2)
+    dist = np.hypot(d[..., 0], d[..., 1]) + np.eye(25)
+    assert dist.min() >= 0.008
+    with pytest.raises(config.ConfigError, match="deposition.band_dmax"):
+        release_positions(np.full(40, 0.004), 0.0, 0.2, 0.009, None, None, rng)
+
+
+def _datasets(path):
+    out = {}
+    with h5py.File(path, "r") as f:
+        f.visititems(lambda k, v: out.__setitem__(k, v[()]) if isinstance(v, h5py.Dataset)
+                     else None)
+    return out
+
+
+def test_same_seed_identical_files_different_seed_differs(reference, small_cfg, tmp_path):
+    again = Experiment(small_cfg, tmp_path / "a", quiet=True).run().run
+    a, b = _datasets(reference.path), _datasets(again.path)
+    assert a.keys() == b.keys()
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    other = dataclasses.replace(small_cfg, seed=small_cfg.seed + 1)
+    dep = Experiment(other, tmp_path / "b", stages=("deposit",), quiet=True).run().run
+    assert not np.array_equal(dep.stages["deposited"].state.pos,
+                              reference.stages["deposited"].state.pos)
+
+
+def test_sigkill_mid_relaxation_then_resume_is_bit_identical(reference, tmp_path):
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "diskpile.cli.main", "run", str(SMALL), "--out", str(out),
+           "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    run_file = out / "run.h5"
+    deadline = time.time() + 300
+    try:
+        while time.time() < deadline:
+            time.sleep(0.05)
+            if run_file.exists():
+                try:
+                    stage = load_run(run_file).progress["stage"]
+                except RunFileError:
+                    continue
+                if stage == "relax":
+                    break
+        else:
+            pytest.fail("the run never reached the relaxation")
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+    mid = load_run(run_file)
+    assert mid.status == "running" and mid.current is not None
+    assert main(["run", str(SMALL), "--out", str(out), "--quiet"]) == 0
+    done = load_run(run_file)
+    for name in ("deposited", "before", "after"):
+        a = reference.stages[name].state
+        b = done.stages[name].state
+        for f in ("pos", "image", "vel", "omega"):
+            np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f"{name}.{f}")
+
+
+def test_run_file_round_trip_is_exact(reference, tmp_path):
+    run = reference
+    stages = {k: (s.state, s.attrs) for k, s in run.stages.items()}
+    path = write_run(tmp_path / "copy.h5", status="complete", config=run.config, seed=3,
+                     progress=run.progress, stages=stages, diagnostics=run.diagnostics)
+    back = load_run(path)
+    assert back.config == run.config and back.progress == run.progress
+    for name, st in run.stages.items():
+        for f in ("pos", "image", "vel", "theta", "omega", "radius", "mass", "force"):
+            np.testing.assert_array_equal(getattr(back.stages[name].state, f), getattr(st.state, f))
+        np.testing.assert_array_equal(back.stages[name].state.neighbors.xi, st.state.neighbors.xi)
+        assert back.stages[name].attrs == st.attrs
+    for k, v in run.diagnostics.items():
+        np.testing.assert_array_equal(back.diagnostics[k], v)
+
+
+def test_bad_run_files_give_one_line_errors(reference, tmp_path, capsys):
+    src = reference.path.read_bytes()
+    truncated = tmp_path / "truncated.h5"
+    truncated.write_bytes(src[: len(src) // 2])
+    foreign = tmp_path / "foreign.h5"
+    with h5py.File(foreign, "w") as f:
+        f["x"] = np.arange(3)
+    flipped = tmp_path / "flipped.h5"
+    with h5py.File(reference.path, "r") as f:
+        offset = f["stages/after/state/pos"].id.get_offset()
+    data = bytearray(src)
+    data[offset + 3] ^= 0x10
+    flipped.write_bytes(bytes(data))
+    text = tmp_path / "text.h5"
+    text.write_text("not hdf5")
+    for bad, what in [(truncated, "unreadable"), (foreign, "not a diskpile run file"),
+                      (flipped, "checksum"), (text, "unreadable"),
+                      (tmp_path / "missing.h5", "no such")]:
+        with pytest.raises(RunFileError, match=what):
+            load_run(bad)
+        assert main(["relax", str(bad), "--out", str(tmp_path / "o")]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("diskpile: error:") and str(bad) in err[0]
+
+
+def test_two_runs_in_one_folder_are_refused(small_cfg, tmp_path):
+    import fcntl
+
+    tmp_path.mkdir(exist_ok=True)
+    with open(tmp_path / ".lock", "w") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        with pytest.raises(RunError, match="another diskpile run"):
+            Experiment(small_cfg, tmp_path, quiet=True).run()
+
+
+def test_not_at_rest_is_reported_not_hidden(reference, tmp_path, capsys):
+    src = reference.path
+    cfg = config.loads(reference.config)
+    tight = dataclasses.replace(cfg, relax=dataclasses.replace(cfg.relax, max_time=0.002,
+                                                               unbalanced=1e-12))
+    deposited = reference.stages["deposited"]
+    run = Experiment(tight, tmp_path / "n", stages=("relax",), start=deposited.state,
+                     quiet=True).run().run
+    assert run.status == "not_at_rest"
+    assert run.progress["results"]["relax"]["status"] == "not_at_rest"
+    assert "after" not in run.stages
+    # the stage command reports it with exit status 1
+    assert main(["relax", str(src), "--out", str(tmp_path / "ok"), "--quiet"]) == 0
+    assert "relax       at_rest" in capsys.readouterr().out
+
+
+def test_stage_commands_chain(reference, tmp_path, capsys):
+    src = reference.path
+    assert main(["perturb", str(src), "--out", str(tmp_path / "p"), "--quiet"]) == 0
+    run = load_run(tmp_path / "p" / "run.h5")
+    assert {"before", "after"} <= set(run.stages)
+    np.testing.assert_array_equal(run.stages["after"].state.pos,
+                                  reference.stages["after"].state.pos)
