@@ -21,7 +21,8 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/engine.py --write BENCHMARKS.md
 
 reproduce: $(STAMP)
-	$(BIN)/diskpile demo --out results/demo
+	$(BIN)/diskpile run configs/paper.toml --out results/paper
+	@echo "run file: results/paper/run.h5 (format: docs/file-format.md)"
 
 clean:
 	rm -rf results build *.egg-info
