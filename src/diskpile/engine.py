@@ -19,11 +19,12 @@ import numba
 import numpy as np
 
 from . import kernel, neighbors
+from .errors import DiskpileError
 from .law import ContactLaw
 from .state import ContactForces, Neighbors, State
 
 
-class BlowUpError(RuntimeError):
+class BlowUpError(DiskpileError, RuntimeError):
     """The integration became unphysical (non-finite values or a large overlap)."""
 
 
@@ -139,9 +140,16 @@ class Engine:
 
     def _index(self):
         n = len(self._radius)
-        self._start, self._entries = neighbors.disk_pair_index(self._pairs, n)
         self._row = np.searchsorted(self._pairs[:, 0], np.arange(n + 1))
-        self._scratch = np.zeros((2, len(self._pairs)))
+        self._bounds, self._cross_start, self._cross = kernel.chunks(
+            self._pairs, self._row, self._nchunk())
+        npairs = len(self._pairs)
+        self._pfx, self._pfy = np.zeros(npairs), np.zeros(npairs)
+        self._touch = np.zeros(npairs, np.int8)
+
+    def _nchunk(self) -> int:
+        """Chunks of disks, one per thread actually used."""
+        return max(1, min(self.threads, numba.config.NUMBA_NUM_THREADS))
 
     def _compute_forces(self):
         bad = kernel.compute_forces(self._pos, self._vel, self._omega, self._radius,
@@ -149,9 +157,9 @@ class Engine:
                                     self._force, self._torque, self._pairs, self._row,
                                     self._shift, self._xi, self._fn, self._ft,
                                     self._xi_base, self._fn_base, self._ft_base, self._width,
-                                    self._height, self._g, self._law, 0.0, self._start,
-                                    self._entries, self._scratch,
-                                    np.zeros(len(self._radius), np.bool_), False)
+                                    self._height, self._g, self._law, 0.0, self._bounds,
+                                    self._cross_start, self._cross, self._pfx, self._pfy,
+                                    self._touch, False)
         if bad >= 0:
             self._blow_up(bad)
 
@@ -181,10 +189,11 @@ class Engine:
         while left > 0 or self._pending:
             args = (self._pos, self._vel, self._theta, self._omega, self._force,
                     self._torque, self._radius, self._mass, self._inv_mass,
-                    self._inv_inertia, self._pairs, self._row, self._shift, self._xi, self._fn, self._ft, self._xi_base, self._fn_base,
-                    self._ft_base, self._ref, self._width, self._height, g, self._law,
-                    self.dt, half, left, self._pending, self._start, self._entries,
-                    self._scratch, self.threads > 1)
+                    self._inv_inertia, self._pairs, self._row, self._shift, self._xi,
+                    self._fn, self._ft, self._xi_base, self._fn_base, self._ft_base,
+                    self._ref, self._width, self._height, g, self._law, self.dt, half, left,
+                    self._pending, self._bounds, self._cross_start, self._cross, self._pfx,
+                    self._pfy, self._touch, self._nchunk() > 1)
             done, status, disk = kernel.advance(*args)
             left -= done
             self._step += done

@@ -90,236 +90,267 @@ def pair_contact(dx, dy, d2, rs, gx0, gy0, w, mi, mj, xi, kn, kt, eta_c, eta_t, 
     return -fn * nx - ft * ny, -fn * ny + ft * nx, fn, ft, xi_new, rs - d
 
 
-def _pairs_to_arrays(pos, vel, omega, radius, mass, pairs, shift, width, height, law, dt,
-                     xi, fn, ft, pfx, pfy, over):
-    """Multithreaded path, step 1 (pairs independent): each pair's force on its i into
-    (pfx, pfy); ``over[p]`` True when the overlap exceeds MAX_OVERLAP of the smaller
-    radius. ft[p] is the tangential force (each disk's torque is its radius times it)."""
-    kn, kt, eta_c, eta_t, mu, coef = law[0], law[1], law[2], law[3], law[4], law[7]
-    for p in prange(pairs.shape[0]):
-        i = pairs[p, 0]
-        j = pairs[p, 1]
-        dx = pos[j, 0] + shift[p, 0] * width - pos[i, 0]
-        dy = pos[j, 1] + shift[p, 1] * height - pos[i, 1]
-        rs = radius[i] + radius[j]
-        d2 = dx * dx + dy * dy
-        if d2 < rs * rs:
-            pfx[p], pfy[p], fn[p], ft[p], xi[p], delta = pair_contact(
-                dx, dy, d2, rs, vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1],
-                omega[i] * radius[i] + omega[j] * radius[j], mass[i], mass[j], xi[p], kn, kt,
-                eta_c, eta_t, mu, coef, dt)
-            over[p] = delta > MAX_OVERLAP * min(radius[i], radius[j])
-        else:
-            xi[p] = fn[p] = ft[p] = pfx[p] = pfy[p] = 0.0
-            over[p] = False
+def _advance(pos, vel, theta, omega, force, torque, radius, mass, inv_mass, inv_inertia,
+             pairs, row, shift, xi, fn, ft, xi_base, fn_base, ft_base, ref_pos, width,
+             height, gravity, law, dt, half_skin, nsteps, forces_pending, bounds,
+             cross_start, cross, pfx, pfy, touch):
+    """The step loop, written once and compiled twice (serially and multithreaded).
 
+    Disks are split into contiguous chunks ``bounds[t]:bounds[t+1]``, one per thread (one
+    chunk when serial). Each step is three loops over chunks:
 
-@jit(parallel=True)
-def _gather(radius, mass, force, torque, start, entries, pfx, pfy, ft, over, gravity,
-            flags):
-    """Multithreaded path, step 2 (disks independent): gravity plus each disk's pairs in
-    list order through the CSR index; ``flags[i]`` marks an i-side pair over the limit."""
-    for i in prange(radius.shape[0]):
-        fx = mass[i] * gravity[0]
-        fy = mass[i] * gravity[1]
-        tq = 0.0
-        bad = False
-        for q in range(start[i], start[i + 1]):
-            e = entries[q]
-            if e >= 0:
-                fx += pfx[e]
-                fy += pfy[e]
-                tq += radius[i] * ft[e]
-                bad |= over[e]
-            else:
-                fx -= pfx[-e - 1]
-                fy -= pfy[-e - 1]
-                tq += radius[i] * ft[-e - 1]
-        force[i, 0] = fx
-        force[i, 1] = fy
-        torque[i] = tq
-        flags[i] = bad
+    1. half kick and drift of the chunk's disks, noting whether one moved skin/2;
+    2. each chunk's disks set to gravity, plus the *cross* pairs ``cross[cross_start[t]:
+       cross_start[t+1]]`` (i in an earlier chunk, j in chunk t, in list order): each is
+       computed once here, its force applied to j, and stored in (pfx, pfy, touch) for i;
+    3. the rows of the (i, j)-sorted list of the chunk's disks in order: each pair's force
+       summed into i's registers and scattered onto j (pairs with j beyond the chunk come
+       from step 2); once its row is done a disk's force is complete (its lower pairs came
+       earlier), so its base contact and closing half kick follow at once.
 
-
-@jit()
-def _scatter(pos, vel, omega, radius, mass, force, torque, pairs, row, shift, width, height,
-             law, dt, xi, fn, ft, gravity, flags):
-    """Serial path: gravity, then the pairs of each disk i (rows of the (i, j)-sorted list,
-    ``row[i]:row[i+1]``) summed into registers and scattered onto their j. Disk k then
-    sums gravity, its pairs with smaller i, then its own pairs: the list order of
-    :func:`_gather`. ``flags`` as there."""
-    kn, kt, eta_c, eta_t, mu, coef = law[0], law[1], law[2], law[3], law[4], law[7]
-    for i in range(pos.shape[0]):
-        force[i, 0] = mass[i] * gravity[0]
-        force[i, 1] = mass[i] * gravity[1]
-        torque[i] = 0.0
-        flags[i] = False
-    for i in range(pos.shape[0]):
-        if row[i] == row[i + 1]:
-            continue
-        xi_, yi, ri, mi = pos[i, 0], pos[i, 1], radius[i], mass[i]
-        vxi, vyi, wri = vel[i, 0], vel[i, 1], omega[i] * radius[i]
-        fxi, fyi, tqi = force[i, 0], force[i, 1], torque[i]
-        bad = False
-        for p in range(row[i], row[i + 1]):
-            j = pairs[p, 1]
-            dx = pos[j, 0] + shift[p, 0] * width - xi_
-            dy = pos[j, 1] + shift[p, 1] * height - yi
-            rs = ri + radius[j]
-            d2 = dx * dx + dy * dy
-            if not d2 < rs * rs:
-                xi[p] = fn[p] = ft[p] = 0.0
-                continue
-            fx, fy, fn[p], f_t, xi[p], delta = pair_contact(
-                dx, dy, d2, rs, vxi - vel[j, 0], vyi - vel[j, 1], wri + omega[j] * radius[j],
-                mi, mass[j], xi[p], kn, kt, eta_c, eta_t, mu, coef, dt)
-            ft[p] = f_t
-            fxi += fx
-            fyi += fy
-            tqi += ri * f_t
-            force[j, 0] -= fx
-            force[j, 1] -= fy
-            torque[j] += radius[j] * f_t
-            bad |= delta > MAX_OVERLAP * min(ri, radius[j])
-        force[i, 0] = fxi
-        force[i, 1] = fyi
-        torque[i] = tqi
-        flags[i] = bad
-
-
-def _base_kick(pos, vel, omega, radius, mass, inv_mass, inv_inertia, force, torque, height,
-               law, dt, xi_base, fn_base, ft_base, flags):
-    """Both paths, last step (disks independent): the base contact (when ``height == 0``)
-    added to each disk's force, then the closing half kick. ``flags[i]`` is raised for a
-    base overlap over the limit or a non-finite velocity."""
-    kn, kt, eta_c, eta_t, mu, coef = law[0], law[1], law[2], law[3], law[5], law[7]
-    half_dt = 0.5 * dt
-    for i in prange(pos.shape[0]):
-        delta = radius[i] - pos[i, 1]
-        if height == 0.0 and delta > 0.0:
-            eta_n = coef * math.sqrt(mass[i]) if coef > 0.0 else eta_c
-            fn, ft, xi_base[i] = contact_law(delta, -vel[i, 1],
-                                             vel[i, 0] + omega[i] * radius[i], xi_base[i],
-                                             eta_n, kn, kt, eta_t, mu, dt)
-            fn_base[i] = fn
-            ft_base[i] = ft
-            force[i, 0] += ft
-            force[i, 1] += fn
-            torque[i] += radius[i] * ft
-            if delta > MAX_OVERLAP * radius[i]:
-                flags[i] = True
-        else:
-            xi_base[i] = fn_base[i] = ft_base[i] = 0.0
-        vel[i, 0] += half_dt * inv_mass[i] * force[i, 0]
-        vel[i, 1] += half_dt * inv_mass[i] * force[i, 1]
-        omega[i] += half_dt * inv_inertia[i] * torque[i]
-        if not abs(vel[i, 0]) + abs(vel[i, 1]) + abs(omega[i]) < np.inf:
-            flags[i] = True
-
-
-def _kick_drift(pos, vel, theta, omega, force, torque, inv_mass, inv_inertia, ref_pos, dt,
-                half_skin, moved):
-    """Half kick and drift of every disk; ``moved[i]`` is True when disk i is now more than
-    half the skin away from its position at the last neighbour build."""
-    h2 = half_skin * half_skin
-    half_dt = 0.5 * dt
-    for i in prange(pos.shape[0]):
-        vel[i, 0] += half_dt * inv_mass[i] * force[i, 0]
-        vel[i, 1] += half_dt * inv_mass[i] * force[i, 1]
-        omega[i] += half_dt * inv_inertia[i] * torque[i]
-        pos[i, 0] += dt * vel[i, 0]
-        pos[i, 1] += dt * vel[i, 1]
-        theta[i] += dt * omega[i]
-        ex = pos[i, 0] - ref_pos[i, 0]
-        ey = pos[i, 1] - ref_pos[i, 1]
-        moved[i] = ex * ex + ey * ey > h2
-
-
-# Loops over independent items are written once and compiled twice: serially (prange then
-# runs as range) and multithreaded.
-pairs_to_arrays = jit(parallel=True)(_pairs_to_arrays)
-base_kick, base_kick_par = jit()(_base_kick), jit(parallel=True)(_base_kick)
-kick_drift, kick_drift_par = jit()(_kick_drift), jit(parallel=True)(_kick_drift)
-
-
-@jit()
-def _first_true(flags):
-    """Index of the first True in a boolean array, or -1."""
-    for i in range(flags.shape[0]):
-        if flags[i]:
-            return i
-    return -1
-
-
-@jit()
-def compute_forces(pos, vel, omega, radius, mass, inv_mass, inv_inertia, force, torque,
-                   pairs, row, shift, xi, fn, ft, xi_base, fn_base, ft_base, width, height,
-                   gravity, law, dt, start, entries, scratch, flags, parallel):
-    """Total forces and torques at the current positions, then the closing half kick of
-    dt/2. With ``dt = 0`` it only evaluates the forces (springs and velocities unchanged).
-
-    Args:
-        inv_mass, inv_inertia: (N,) 1/m [1/kg] and 1/I [1/(kg m^2)].
-        row: (N+1,) first pair of each disk i in the (i, j)-sorted list.
-        start, entries: the CSR pair index of :func:`diskpile.neighbors.disk_pair_index`.
-        scratch: (2, P) float64 work array; flags: (N,) bool, and (P,) bool in ``over``.
-        parallel: use the multithreaded loops.
-
-    Returns:
-        The first flagged disk (overlap over the limit or non-finite velocity), or -1.
+    So every disk sums gravity, its pairs in list order, then the base, whatever the
+    chunking: serial and multithreaded runs are bit-identical. Within a step, loop 3
+    writes only the chunk's own disks and reads the velocities of its own disks, which
+    are kicked only after every pair reading them is done.
     """
-    if parallel:
-        over = np.empty(pairs.shape[0], np.bool_)
-        pairs_to_arrays(pos, vel, omega, radius, mass, pairs, shift, width, height, law, dt,
-                        xi, fn, ft, scratch[0], scratch[1], over)
-        _gather(radius, mass, force, torque, start, entries, scratch[0], scratch[1], ft,
-                over, gravity, flags)
-        base_kick_par(pos, vel, omega, radius, mass, inv_mass, inv_inertia, force, torque,
-                      height, law, dt, xi_base, fn_base, ft_base, flags)
-    else:
-        _scatter(pos, vel, omega, radius, mass, force, torque, pairs, row, shift, width,
-                 height, law, dt, xi, fn, ft, gravity, flags)
-        base_kick(pos, vel, omega, radius, mass, inv_mass, inv_inertia, force, torque, height,
-                  law, dt, xi_base, fn_base, ft_base, flags)
-    return _first_true(flags)
+    n = pos.shape[0]
+    nchunk = bounds.shape[0] - 1
+    kn, kt, eta_c, eta_t, mu, mu_b, coef = law[0], law[1], law[2], law[3], law[4], \
+        law[5], law[7]
+    half_dt = 0.5 * dt
+    h2 = half_skin * half_skin
+    gx = gravity[0]
+    gy = gravity[1]
+    has_base = height == 0.0
+    flag = np.zeros(nchunk, np.int64)
+    done = 0
+    while True:
+        if forces_pending:
+            for t in prange(nchunk):
+                for k in range(bounds[t], bounds[t + 1]):
+                    force[k, 0] = mass[k] * gx
+                    force[k, 1] = mass[k] * gy
+                    torque[k] = 0.0
+                for q in range(cross_start[t], cross_start[t + 1]):
+                    p = cross[q]
+                    i = pairs[p, 0]
+                    j = pairs[p, 1]
+                    dx = pos[j, 0] + shift[p, 0] * width - pos[i, 0]
+                    dy = pos[j, 1] + shift[p, 1] * height - pos[i, 1]
+                    ri = radius[i]
+                    rs = ri + radius[j]
+                    d2 = dx * dx + dy * dy
+                    if not d2 < rs * rs:
+                        xi[p] = fn[p] = ft[p] = 0.0
+                        touch[p] = 0
+                        continue
+                    fx, fy, fn[p], f_t, xi[p], delta = pair_contact(
+                        dx, dy, d2, rs, vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1],
+                        omega[i] * ri + omega[j] * radius[j], mass[i], mass[j], xi[p], kn,
+                        kt, eta_c, eta_t, mu, coef, dt)
+                    ft[p] = f_t
+                    pfx[p] = fx
+                    pfy[p] = fy
+                    force[j, 0] -= fx
+                    force[j, 1] -= fy
+                    torque[j] += radius[j] * f_t
+                    touch[p] = 2 if delta > MAX_OVERLAP * min(ri, radius[j]) else 1
+            for t in prange(nchunk):
+                hi = bounds[t + 1]
+                first = n
+                for i in range(bounds[t], hi):
+                    xi_, yi, ri, mi = pos[i, 0], pos[i, 1], radius[i], mass[i]
+                    vxi, vyi, wri = vel[i, 0], vel[i, 1], omega[i] * radius[i]
+                    fxi, fyi, tqi = force[i, 0], force[i, 1], torque[i]
+                    bad = False
+                    for p in range(row[i], row[i + 1]):
+                        j = pairs[p, 1]
+                        if j >= hi:
+                            c = touch[p]
+                            if c != 0:
+                                fxi += pfx[p]
+                                fyi += pfy[p]
+                                tqi += ri * ft[p]
+                                bad |= c == 2
+                            continue
+                        dx = pos[j, 0] + shift[p, 0] * width - xi_
+                        dy = pos[j, 1] + shift[p, 1] * height - yi
+                        rs = ri + radius[j]
+                        d2 = dx * dx + dy * dy
+                        if not d2 < rs * rs:
+                            xi[p] = fn[p] = ft[p] = 0.0
+                            continue
+                        fx, fy, fn[p], f_t, xi[p], delta = pair_contact(
+                            dx, dy, d2, rs, vxi - vel[j, 0], vyi - vel[j, 1],
+                            wri + omega[j] * radius[j], mi, mass[j], xi[p], kn, kt, eta_c,
+                            eta_t, mu, coef, dt)
+                        ft[p] = f_t
+                        fxi += fx
+                        fyi += fy
+                        tqi += ri * f_t
+                        force[j, 0] -= fx
+                        force[j, 1] -= fy
+                        torque[j] += radius[j] * f_t
+                        bad |= delta > MAX_OVERLAP * min(ri, radius[j])
+                    # the base (a wall at y = 0), after all pairs
+                    delta = ri - yi
+                    if has_base and delta > 0.0:
+                        eta_n = coef * math.sqrt(mi) if coef > 0.0 else eta_c
+                        fnb, ftb, xi_base[i] = contact_law(delta, -vyi, vxi + wri,
+                                                           xi_base[i], eta_n, kn, kt, eta_t,
+                                                           mu_b, dt)
+                        fn_base[i] = fnb
+                        ft_base[i] = ftb
+                        fxi += ftb
+                        fyi += fnb
+                        tqi += ri * ftb
+                        bad |= delta > MAX_OVERLAP * ri
+                    else:
+                        xi_base[i] = fn_base[i] = ft_base[i] = 0.0
+                    force[i, 0] = fxi
+                    force[i, 1] = fyi
+                    torque[i] = tqi
+                    # closing half kick
+                    vx = vxi + half_dt * inv_mass[i] * fxi
+                    vy = vyi + half_dt * inv_mass[i] * fyi
+                    w = omega[i] + half_dt * inv_inertia[i] * tqi
+                    vel[i, 0] = vx
+                    vel[i, 1] = vy
+                    omega[i] = w
+                    bad |= not abs(vx) + abs(vy) + abs(w) < np.inf
+                    if bad and first == n:
+                        first = i
+                flag[t] = first
+            done += 1
+            for t in range(nchunk):
+                if flag[t] < n:
+                    return done, BAD, flag[t]
+        if done >= nsteps:
+            return done, OK, -1
+        forces_pending = True
+        for t in prange(nchunk):
+            moved = 0
+            for i in range(bounds[t], bounds[t + 1]):
+                vx = vel[i, 0] + half_dt * inv_mass[i] * force[i, 0]
+                vy = vel[i, 1] + half_dt * inv_mass[i] * force[i, 1]
+                omega[i] += half_dt * inv_inertia[i] * torque[i]
+                vel[i, 0] = vx
+                vel[i, 1] = vy
+                x = pos[i, 0] + dt * vx
+                y = pos[i, 1] + dt * vy
+                pos[i, 0] = x
+                pos[i, 1] = y
+                theta[i] += dt * omega[i]
+                ex = x - ref_pos[i, 0]
+                ey = y - ref_pos[i, 1]
+                if ex * ex + ey * ey > h2:
+                    moved = 1
+            flag[t] = moved
+        for t in range(nchunk):
+            if flag[t] != 0:
+                return done, REBUILD, -1
+
+
+_advance_serial = jit()(_advance)
+_advance_par = jit(parallel=True)(_advance)
 
 
 @jit()
 def advance(pos, vel, theta, omega, force, torque, radius, mass, inv_mass, inv_inertia, pairs,
             row, shift, xi, fn, ft, xi_base, fn_base, ft_base, ref_pos, width, height, gravity,
-            law, dt, half_skin, nsteps, forces_pending, start, entries, scratch, parallel):
+            law, dt, half_skin, nsteps, forces_pending, bounds, cross_start, cross, pfx, pfy,
+            touch, parallel):
     """Take up to ``nsteps`` velocity-Verlet steps.
 
     Args:
+        pos, vel, theta, omega, force, torque: (N, 2) / (N,) disk arrays, updated in place.
+        radius, mass, inv_mass, inv_inertia: (N,) r [m], m [kg], 1/m, 1/I.
+        pairs, row, shift: the (i, j)-sorted list, its row starts (N+1,) and images.
+        xi, fn, ft; xi_base, fn_base, ft_base: pair and base springs and forces.
+        ref_pos: (N, 2) positions at the last build; half_skin: skin/2 [m].
+        width, height (0: base at y = 0), gravity (2,), law (8,), dt: as named.
         forces_pending: True when the last call returned REBUILD after its drift, so the
             step must be finished (forces + closing kick) before new steps start.
-        inv_mass, inv_inertia, row, start, entries, scratch, parallel: as for
-            :func:`compute_forces`.
+        bounds, cross_start, cross: the chunking of :func:`chunks`;
+        pfx, pfy, touch: (P,) float, float, int8 work arrays.
+        parallel: run the chunks on threads.
 
     Returns:
-        (steps completed, status OK/REBUILD/BAD, the flagged disk for BAD or -1). On
-        REBUILD the count excludes the step whose drift is done and whose forces are
-        pending.
+        (steps completed, status OK/REBUILD/BAD, the flagged disk for BAD or -1): BAD for
+        an overlap above MAX_OVERLAP of the smaller radius (flagging the pair's i) or a
+        non-finite velocity; the first such disk. On REBUILD the count excludes the step
+        whose drift is done and whose forces are pending.
     """
-    flags = np.zeros(pos.shape[0], np.bool_)
-    done = 0
-    while True:
-        if forces_pending:
-            bad = compute_forces(pos, vel, omega, radius, mass, inv_mass, inv_inertia, force,
-                                 torque, pairs, row, shift, xi, fn, ft, xi_base, fn_base,
-                                 ft_base, width, height, gravity, law, dt, start, entries,
-                                 scratch, flags, parallel)
-            done += 1
-            if bad >= 0:
-                return done, BAD, bad
-        if done >= nsteps:
-            return done, OK, -1
-        forces_pending = True
-        if parallel:
-            kick_drift_par(pos, vel, theta, omega, force, torque, inv_mass, inv_inertia,
-                           ref_pos, dt, half_skin, flags)
-        else:
-            kick_drift(pos, vel, theta, omega, force, torque, inv_mass, inv_inertia, ref_pos,
-                       dt, half_skin, flags)
-        if _first_true(flags) >= 0:
-            return done, REBUILD, -1
+    if parallel:
+        return _advance_par(pos, vel, theta, omega, force, torque, radius, mass, inv_mass,
+                            inv_inertia, pairs, row, shift, xi, fn, ft, xi_base, fn_base,
+                            ft_base, ref_pos, width, height, gravity, law, dt, half_skin,
+                            nsteps, forces_pending, bounds, cross_start, cross, pfx, pfy,
+                            touch)
+    return _advance_serial(pos, vel, theta, omega, force, torque, radius, mass, inv_mass,
+                           inv_inertia, pairs, row, shift, xi, fn, ft, xi_base, fn_base,
+                           ft_base, ref_pos, width, height, gravity, law, dt, half_skin,
+                           nsteps, forces_pending, bounds, cross_start, cross, pfx, pfy,
+                           touch)
+
+
+@jit()
+def compute_forces(pos, vel, omega, radius, mass, inv_mass, inv_inertia, force, torque,
+                   pairs, row, shift, xi, fn, ft, xi_base, fn_base, ft_base, width, height,
+                   gravity, law, dt, bounds, cross_start, cross, pfx, pfy, touch, parallel):
+    """Total forces and torques at the current positions, then the closing half kick of
+    dt/2 (the second half of a step of :func:`advance`). With ``dt = 0`` it only evaluates
+    the forces (springs and velocities unchanged).
+
+    Returns:
+        The first flagged disk (overlap over the limit or non-finite velocity), or -1.
+    """
+    done, status, disk = advance(pos, vel, pos[:0, 0].copy(), omega, force, torque, radius,
+                                 mass, inv_mass, inv_inertia, pairs, row, shift, xi, fn, ft,
+                                 xi_base, fn_base, ft_base, pos, width, height, gravity, law,
+                                 dt, 0.0, 0, True, bounds, cross_start, cross, pfx, pfy,
+                                 touch, parallel)
+    return disk
+
+
+@jit()
+def chunks(pairs, row, nchunk):
+    """Split N disks into ``nchunk`` contiguous chunks of about equal work, and list the
+    cross pairs of each (i in an earlier chunk, j in it), in list order.
+
+    Args:
+        pairs: (P, 2) int64 sorted by (i, j); row: (N+1,) first pair of each disk i.
+
+    Returns:
+        (bounds (nchunk+1,), cross_start (nchunk+1,), cross (C,) pair indices).
+    """
+    n = row.shape[0] - 1
+    npairs = pairs.shape[0]
+    bounds = np.empty(nchunk + 1, np.int64)
+    bounds[0] = 0
+    bounds[nchunk] = n
+    total = 2.0 * npairs + n
+    k = 0
+    for t in range(1, nchunk):
+        target = total * t / nchunk
+        while k < n and 2.0 * row[k] + k < target:
+            k += 1
+        bounds[t] = k
+    owner = np.empty(n, np.int64)
+    for t in range(nchunk):
+        for i in range(bounds[t], bounds[t + 1]):
+            owner[i] = t
+    cross_start = np.zeros(nchunk + 1, np.int64)
+    for p in range(npairs):
+        if owner[pairs[p, 0]] != owner[pairs[p, 1]]:
+            cross_start[owner[pairs[p, 1]] + 1] += 1
+    for t in range(nchunk):
+        cross_start[t + 1] += cross_start[t]
+    fill = cross_start[:-1].copy()
+    cross = np.empty(cross_start[nchunk], np.int64)
+    for p in range(npairs):
+        t = owner[pairs[p, 1]]
+        if owner[pairs[p, 0]] != t:
+            cross[fill[t]] = p
+            fill[t] += 1
+    return bounds, cross_start, cross
