@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
+from diskpile import config
 from diskpile.box import Box
+from diskpile.protocol import Experiment
 from diskpile.state import disks
+
+#: a 60-disk pile that runs the whole protocol in seconds
+SMALL = Path(__file__).parent / "data" / "small.toml"
 
 #: the paper's Table 1 in SI
 R8, R76 = 0.0040, 0.0038
@@ -47,3 +54,15 @@ def random_state(rng, nx=8, ny=6, periodic_y=True):
     vel = rng.normal(0, 0.05, pos.shape)
     omega = rng.normal(0, 5.0, len(radius))
     return disks(box, pos, radius, AREAL, vel=vel, omega=omega)
+
+
+@pytest.fixture(scope="session")
+def small_cfg():
+    """The configuration of the 60-disk test pile."""
+    return config.load(SMALL)
+
+
+@pytest.fixture(scope="session")
+def reference(small_cfg, tmp_path_factory):
+    """One uninterrupted protocol run of the 60-disk pile, shared by all tests."""
+    return Experiment(small_cfg, tmp_path_factory.mktemp("ref"), quiet=True).run().run

@@ -9,7 +9,6 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import h5py
 import numpy as np
@@ -22,18 +21,7 @@ from diskpile.io import RunFileError, load_run, write_run
 from diskpile.protocol import Experiment, RunError
 from diskpile.relax import contacts_per_disk, rest_criteria
 
-SMALL = Path(__file__).parent / "data" / "small.toml"
-
-
-@pytest.fixture(scope="module")
-def small_cfg():
-    return config.load(SMALL)
-
-
-@pytest.fixture(scope="module")
-def reference(small_cfg, tmp_path_factory):
-    """One uninterrupted run of the 60-disk pile (shared by the tests below)."""
-    return Experiment(small_cfg, tmp_path_factory.mktemp("ref"), quiet=True).run().run
+from conftest import SMALL
 
 
 def test_protocol_reaches_rest_in_every_stage(reference, small_cfg):

@@ -85,8 +85,9 @@ class Frame:
     @property
     def overlap(self) -> np.ndarray:
         """(C,) overlap r_i + r_j - |branch| [m] (base: r_i - y_i)."""
-        rj = np.where(self.base, self.radius[self.i], self.radius[np.maximum(self.j, 0)])
-        return self.radius[self.i] + rj - np.hypot(*self.branch.T)
+        ri = self.radius[self.i]
+        disk = ri + self.radius[np.maximum(self.j, 0)] - np.hypot(*self.branch.T)
+        return np.where(self.base, ri - self.pos[self.i, 1], disk)
 
     @property
     def arm_i(self) -> np.ndarray:

@@ -1,0 +1,48 @@
+"""Per-disk stress from contact forces (Love-Weber), tension positive.
+
+For disk A with cell area V_A [m^2] (2D: stress is force per length, N/m)::
+
+    sigma^A = (1/V_A) * sum over contacts c of A of  f^c ⊗ r^c
+
+with f^c the force on A [N] and r^c the vector from A's centre to the contact point [m]
+(the middle of the overlap). Under force and moment balance sigma^A is symmetric. The
+paper's form takes V_A = pi a_A^2 / gamma (gamma the area fraction) instead of the actual
+Voronoi area; both are offered. Increments between two frames of the same disks are
+``sigma_after - sigma_before`` with the *before* cell areas for both (the change of the
+cells is second order).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..frame import Frame
+
+
+def moment_sums(frame: Frame) -> np.ndarray:
+    """(N, 2, 2) sum over each disk's contacts of f ⊗ r [N m] (f on the disk, r from its
+    centre to the contact point); base contacts count for their disk only."""
+    out = np.zeros((frame.n, 2, 2))
+    f = frame.force
+    np.add.at(out, frame.i, f[:, :, None] * frame.arm_i[:, None, :])
+    disk = ~frame.base
+    np.add.at(out, frame.j[disk], (-f[disk])[:, :, None] * frame.arm_j[disk][:, None, :])
+    return out
+
+
+def paper_areas(frame: Frame, gamma: float) -> np.ndarray:
+    """(N,) the paper's cell areas pi a^2 / gamma [m^2]."""
+    return np.pi * frame.radius**2 / gamma
+
+
+def per_disk(frame: Frame, areas: np.ndarray) -> np.ndarray:
+    """(N, 2, 2) Love-Weber stress of every disk [N/m] for cell ``areas`` (N,) [m^2]."""
+    return moment_sums(frame) / np.asarray(areas)[:, None, None]
+
+
+def increment(before: Frame, after: Frame, areas: np.ndarray) -> np.ndarray:
+    """(N, 2, 2) stress increments [N/m] between two frames of the same disks, both
+    divided by the *before* cell ``areas`` (N,) [m^2]."""
+    if before.n != after.n:
+        raise ValueError(f"frames differ in size: {before.n} and {after.n} disks")
+    return (moment_sums(after) - moment_sums(before)) / np.asarray(areas)[:, None, None]
