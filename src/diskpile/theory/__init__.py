@@ -1,0 +1,1 @@
+"""Predictions: continuum elasticity of the pile and micromechanical moduli."""
