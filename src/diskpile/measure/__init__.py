@@ -1,0 +1,1 @@
+"""Measurements on Frames: tessellation of the disk centres and per-disk strain."""
