@@ -28,6 +28,7 @@ COMMANDS = [
     ("deposit", "diskpile.cli.deposit"),
     ("relax", "diskpile.cli.relax"),
     ("perturb", "diskpile.cli.perturb"),
+    ("analyse", "diskpile.cli.analyse"),
 ]
 
 

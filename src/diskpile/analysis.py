@@ -1,0 +1,221 @@
+"""From two rest states to the paper's numbers: per-disk increments, slice profiles, fits,
+elastic constants, and the micromechanical predictions beside them.
+
+Conventions: tension positive; 2D stresses and moduli in N/m; heights from the base. The
+paper's dimensionless units (``diskpile.units``, l = 1 cm by default) are reported next to
+SI: stress' = stress / (m g / l) with m = areal density x l^2, heights in D_max, so a
+slope of a stress increment against height is quoted per D_max as the paper's Fig. 2 does.
+
+Interior fits use the slices whose centres lie at least ``exclude_base_dmax`` above the
+base and ``exclude_top_dmax`` below the pile top (defaults: one slice width each).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .config import RunConfig, loads
+from .frame import Frame
+from .io import Run, load_run
+from .measure import profiles, strain, stress
+from .measure.tessellation import Tessellation
+from .theory import moduli
+
+#: sliding: |ft| at least this fraction of mu fn
+SLIDING = 1.0 - 1e-3
+
+
+@dataclass(frozen=True)
+class Options:
+    """Analysis settings (lengths in units of the largest diameter D_max).
+
+    Attributes:
+        slice_dmax: slice width (the paper: 1.5).
+        exclude_base_dmax, exclude_top_dmax: interior-fit margins from the base and the top.
+    """
+
+    slice_dmax: float = 1.5
+    exclude_base_dmax: float = 1.5
+    exclude_top_dmax: float = 1.5
+
+
+def _fit(x, v):
+    x, v = np.asarray(x, float), np.asarray(v, float)
+    keep = np.isfinite(x) & np.isfinite(v)
+    f = profiles.fit_line(x[keep], v[keep])
+    return {"slope": f.slope, "slope_err": f.slope_err, "intercept": f.intercept,
+            "intercept_err": f.intercept_err, "n": f.n}
+
+
+def contact_changes(before: Frame, after: Frame, mu: float, mu_base: float) -> dict:
+    """Contacts opened, closed and at the Coulomb limit between two frames."""
+    def keys(fr):
+        return set(zip(fr.i.tolist(), fr.j.tolist()))
+
+    kb, ka = keys(before), keys(after)
+    cap = np.where(after.base, mu_base, mu) * after.fn
+    return {"contacts_before": len(kb), "contacts_after": len(ka),
+            "opened": len(kb - ka), "closed": len(ka - kb),
+            "sliding_after": int(np.sum((after.fn > 0) & (np.abs(after.ft) >= SLIDING * cap)))}
+
+
+def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, list]:
+    """Analyse the "before"/"after" stages of a run.
+
+    Returns:
+        (results dict, per-slice rows). Every number carries its unit in its key or in
+        ``results["units"]``.
+    """
+    run = run if isinstance(run, Run) else load_run(run)
+    cfg: RunConfig = loads(run.config)
+    for name in ("before", "after"):
+        if name not in run.stages:
+            raise ValueError(f"{run.path}: no stage {name!r}; run the whole protocol first")
+    g_b = float(run.stages["before"].attrs["gravity"])
+    g_a = float(run.stages["after"].attrs["gravity"])
+    before = Frame.from_state(run.stages["before"].state, g_b)
+    after = Frame.from_state(run.stages["after"].state, g_a)
+    law = cfg.contact_law()
+    units = cfg.units
+    d_max = cfg.d_max
+    stress_unit = units.stress2d
+
+    tess = Tessellation.from_frame(before)
+    y = before.pos[:, 1]
+    h = float(np.sum(tess.top_length * (y + before.radius)) / tess.top_length.sum())
+    gamma = strain.area_fraction(tess, before.radius)
+    u = after.pos - before.pos
+    dsig = stress.increment(before, after, tess.area)
+    grad = {"delaunay": strain.delaunay_gradient(tess, u),
+            "voronoi": strain.voronoi_gradient(tess, u),
+            "paper": strain.paper_gradient(tess, u, before.radius, gamma)}
+    e22 = {k: strain.symmetric(g)[:, 1, 1] for k, g in grad.items()}
+
+    width = options.slice_dmax * d_max
+    ok = np.isfinite(e22["delaunay"])
+    area = tess.area
+    sl = profiles.slices(y, np.stack([dsig[:, 0, 0], dsig[:, 1, 1], dsig[:, 0, 1]], 1), area,
+                         width)
+    se = {k: profiles.slices(y[ok], v[ok], tess.mesh_area[ok], width) for k, v in e22.items()}
+    interior = (sl.centre >= options.exclude_base_dmax * d_max) & \
+               (sl.centre <= h - options.exclude_top_dmax * d_max)
+    # every strain profile shares the slices of the stress profile (same centres)
+    def slice_ids(p):
+        return np.floor(p.centre / width).astype(int)
+
+    idx = {c: s for s, c in enumerate(slice_ids(sl))}
+    e_sl = {k: np.full(len(sl.centre), np.nan) for k in e22}
+    for k, p in se.items():
+        for c, v in zip(slice_ids(p), p.value):
+            e_sl[k][idx[c]] = v
+    # strain fluctuation per slice: mean |E22_disk - slice mean| / |slice mean|
+    k_of = np.floor(y / width).astype(int)
+    fluct = np.full(len(sl.centre), np.nan)
+    for s, c in enumerate(slice_ids(sl)):
+        m = (k_of == c) & ok
+        if m.any() and np.isfinite(e_sl["delaunay"][s]):
+            fluct[s] = np.mean(np.abs(e22["delaunay"][m] - e_sl["delaunay"][s])) / \
+                abs(e_sl["delaunay"][s])
+
+    yi = sl.mean_y[interior] / d_max
+    s11 = sl.value[interior, 0] / stress_unit
+    s22 = sl.value[interior, 1] / stress_unit
+    fits = {"dsigma11": _fit(yi, s11), "dsigma22": _fit(yi, s22),
+            "dE22": _fit(yi, e_sl["delaunay"][interior]),
+            "dE22_voronoi": _fit(yi, e_sl["voronoi"][interior]),
+            "dE22_paper_formula": _fit(yi, e_sl["paper"][interior])}
+    c22 = _fit(e_sl["delaunay"][interior], s22)
+    c12 = _fit(e_sl["delaunay"][interior], s11)
+    nu = fits["dsigma11"]["slope"] / fits["dsigma22"]["slope"]
+    C22 = c22["slope"]
+    E = (1 - nu**2) * C22
+    # the independent check of E22 from displacements alone: in the interior the
+    # continuum u_y is quadratic in y, so E22 = d<u_y>/dy has slope 2 c2 (per D_max: 2 c2 D)
+    inner = (y >= options.exclude_base_dmax * d_max) & (y <= h - options.exclude_top_dmax * d_max)
+    c2, c1, _ = np.polyfit(y[inner] / d_max, u[inner, 1] / d_max, 2)
+    fit_prof = {"slope": 2 * c2, "intercept": c1, "n": int(inner.sum()),
+                "method": "quadratic least-squares fit of u_y(y) over interior disks"}
+
+    # geometry for the theories: force-carrying disk-disk contacts over the tessellated area
+    disk = ~before.base
+    L2 = np.sum(before.branch[disk] ** 2, axis=1)
+    A = float(np.sum(tess.area))
+    X = float(L2.sum() / A)
+    k_contacts = 2 * disk.sum() / before.n
+    kn_, kt_ = law.kn / units.stiffness, law.kt / units.stiffness
+    th = {"voigt": moduli.voigt(X, kn_, kt_),
+          "voigt_paper_formula": moduli.voigt_paper(gamma, k_contacts, kn_, kt_),
+          "uniform_stress": moduli.uniform_stress(X, kn_, kt_)}
+    cv = moduli.voigt_tensor(before.branch[disk], A, law.kn, law.kt) / stress_unit
+    rho = cfg.particles.areal_density * gamma
+    dg = g_a - g_b
+    cont_slope = rho * dg * d_max / stress_unit   # d(dsigma22')/d(y/D)
+
+    results = {
+        "n_disks": before.n,
+        "gravity_before": g_b, "gravity_after": g_a,
+        "pile_height_dmax": h / d_max,
+        "area_fraction": gamma,
+        "contacts_per_disk": k_contacts,
+        "contacts_per_disk_with_base": 2 * disk.sum() / before.n + before.base.sum() / before.n,
+        "slope_dsigma11": fits["dsigma11"]["slope"], "slope_dsigma22": fits["dsigma22"]["slope"],
+        "slope_dE22": fits["dE22"]["slope"],
+        "slope_dE22_voronoi": fits["dE22_voronoi"]["slope"],
+        "slope_dE22_paper_formula": fits["dE22_paper_formula"]["slope"],
+        "slope_dE22_displacement_profile": fit_prof["slope"],
+        "slope_dsigma22_continuum": cont_slope,
+        "poisson_ratio": nu,
+        "C22": C22, "C12": c12["slope"],
+        "youngs_modulus": E, "youngs_modulus_si": E * stress_unit,
+        "strain_fluctuation": float(np.nanmean(fluct[interior])),
+        "poisson_ratio_voigt": th["voigt"].nu, "youngs_modulus_voigt": th["voigt"].E,
+        "youngs_modulus_voigt_paper_formula": th["voigt_paper_formula"].E,
+        "poisson_ratio_voigt_paper_formula": th["voigt_paper_formula"].nu,
+        "poisson_ratio_uniform_stress": th["uniform_stress"].nu,
+        "youngs_modulus_uniform_stress": th["uniform_stress"].E,
+        "C22_voigt_anisotropic": float(cv[1, 1, 1, 1]), "C12_voigt_anisotropic": float(cv[0, 0, 1, 1]),
+        "C22_voigt": th["voigt"].M, "C12_voigt": th["voigt"].lam,
+        "ratio_voigt_to_measured": th["voigt"].E / E,
+        "ratio_voigt_paper_formula_to_measured": th["voigt_paper_formula"].E / E,
+        "X": X,
+        **contact_changes(before, after, law.mu, law.mu_base),
+        "fits": {**fits, "C22": c22, "C12": c12, "dE22_displacement_profile": fit_prof},
+        "theory": {k: v.as_dict() for k, v in th.items()},
+        "units": {"stress": f"m g / l = {stress_unit:.6g} N/m (l = {units.length} m)",
+                  "height": f"D_max = {d_max} m", "moduli": "same as stress",
+                  "slopes": "dimensionless stress (or strain) per D_max of height"},
+        "options": options.__dict__,
+    }
+    rows = []
+    for s in range(len(sl.centre)):
+        rows.append({"y_centre_dmax": sl.centre[s] / d_max, "y_mean_dmax": sl.mean_y[s] / d_max,
+                     "disks": int(sl.count[s]), "interior": bool(interior[s]),
+                     "dsigma11": sl.value[s, 0] / stress_unit,
+                     "dsigma22": sl.value[s, 1] / stress_unit,
+                     "dsigma12": sl.value[s, 2] / stress_unit,
+                     "dE22": e_sl["delaunay"][s], "dE22_voronoi": e_sl["voronoi"][s],
+                     "dE22_paper_formula": e_sl["paper"][s],
+                     "poisson_ratio": sl.value[s, 0] / sl.value[s, 1],
+                     "youngs_modulus": (1 - (sl.value[s, 0] / sl.value[s, 1]) ** 2)
+                     * sl.value[s, 1] / stress_unit / e_sl["delaunay"][s],
+                     "strain_fluctuation": fluct[s]})
+    return results, rows
+
+
+def write(results: dict, rows: list, out: Path) -> tuple[Path, Path]:
+    """Write ``analysis.json`` and ``slices.csv`` into ``out`` atomically."""
+    from .io import atomic_write_text
+
+    out.mkdir(parents=True, exist_ok=True)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    w.writeheader()
+    w.writerows(rows)
+    return (atomic_write_text(out / "analysis.json", json.dumps(results, indent=2) + "\n"),
+            atomic_write_text(out / "slices.csv", buf.getvalue()))

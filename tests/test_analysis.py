@@ -1,0 +1,73 @@
+"""The analysis of a run: consistency of the measured increments, fits and predictions."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from diskpile.analysis import Options, analyse
+from diskpile.cli.main import main
+
+#: the 60-disk test pile is 5 diameters tall: half-width slices, half-width margins
+SMALL_PILE = Options(slice_dmax=0.75, exclude_base_dmax=0.75, exclude_top_dmax=0.75)
+
+
+@pytest.fixture(scope="module")
+def analysed(reference):
+    return analyse(reference, SMALL_PILE)
+
+
+def test_increments_are_consistent(analysed):
+    r, rows = analysed
+    # less gravity: compression relaxes, stress increments fall off towards the top
+    assert r["slope_dsigma22"] < 0 and r["slope_dsigma11"] < 0 and r["slope_dE22"] < 0
+    # the stress slope follows the weight of the disks above (continuum), within the
+    # sampling of a 5-diameter pile
+    assert r["slope_dsigma22"] == pytest.approx(r["slope_dsigma22_continuum"], rel=0.25)
+    # strain: primary, the 1/2-corrected Voronoi sum and the displacement profile agree;
+    # the paper's printed formula is about -2 times the primary definition
+    assert r["slope_dE22_voronoi"] == pytest.approx(r["slope_dE22"], rel=0.05)
+    assert r["slope_dE22_displacement_profile"] == pytest.approx(r["slope_dE22"], rel=0.15)
+    assert -2.3 < r["slope_dE22_paper_formula"] / r["slope_dE22"] < -1.7
+    # moduli: E from its definition; the correct Voigt bound lies above, and the paper's
+    # literal formula is exactly half of it
+    assert r["youngs_modulus"] == pytest.approx((1 - r["poisson_ratio"]**2) * r["C22"])
+    assert r["youngs_modulus_voigt"] > r["youngs_modulus"]
+    assert r["youngs_modulus_voigt_paper_formula"] * 2 == pytest.approx(
+        r["youngs_modulus_voigt"], rel=0.25)   # same X only for the isotropic estimate
+    assert r["poisson_ratio_voigt"] == pytest.approx(0.25)
+    assert r["poisson_ratio_uniform_stress"] == pytest.approx(0.5)
+    assert r["opened"] == 0 and r["closed"] == 0
+    assert len(rows) >= 5 and sum(row["interior"] for row in rows) >= 3
+
+
+def test_units_are_the_papers(analysed, reference):
+    r, _ = analysed
+    # stress unit m g / l with m = areal density * (1 cm)^2
+    assert "0.636 N/m" in r["units"]["stress"]
+    assert r["youngs_modulus_si"] == pytest.approx(r["youngs_modulus"] * 0.636, rel=1e-9)
+
+
+def test_cli_writes_json_and_csv(reference, tmp_path, capsys):
+    assert main(["analyse", str(reference.path), "--out", str(tmp_path),
+                 "--slice-dmax", "0.75"]) == 0
+    data = json.loads((tmp_path / "analysis.json").read_text())
+    assert data["n_disks"] == 60
+    lines = (tmp_path / "slices.csv").read_text().splitlines()
+    assert lines[0].startswith("y_centre_dmax,") and len(lines) >= 6
+    assert "youngs_modulus" in capsys.readouterr().out
+
+
+def test_analyse_refuses_a_run_without_both_states(reference, tmp_path, capsys):
+    from diskpile.io import write_run
+
+    st = reference.stages["deposited"]
+    path = write_run(tmp_path / "dep.h5", status="complete", config=reference.config,
+                     seed=3, progress={}, stages={"deposited": (st.state, st.attrs)},
+                     diagnostics={})
+    assert main(["analyse", str(path), "--out", str(tmp_path / "a")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no stage 'before'" in err[0]
+    assert main(["analyse", str(reference.path), "--slice-dmax", "-1"]) == 2
