@@ -201,11 +201,13 @@ def report(results, facts, command: str, reps: int) -> str:
     return "\n".join(lines)
 
 
-def write_section(path: Path, text: str):
+def write_section(path: Path, text: str, start: str = SECTION_START, end: str = SECTION_END):
+    """Replace the section between the ``start`` and ``end`` markers of ``path`` by
+    ``text`` (which includes them), or append it."""
     old = path.read_text() if path.exists() else "# Benchmarks\n"
-    if SECTION_START in old and SECTION_END in old:
-        a = old.index(SECTION_START)
-        b = old.index(SECTION_END) + len(SECTION_END)
+    if start in old and end in old:
+        a = old.index(start)
+        b = old.index(end) + len(end)
         new = old[:a] + text + old[b:]
     else:
         new = old.rstrip("\n") + "\n\n" + text + "\n"

@@ -23,7 +23,7 @@ import numpy as np
 from .config import RunConfig, loads
 from .frame import Frame
 from .io import Run, load_run
-from .measure import profiles, strain, stress
+from .measure import fabric, profiles, strain, stress
 from .measure.tessellation import Tessellation
 from .theory import moduli
 
@@ -87,6 +87,7 @@ def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, 
     stress_unit = units.stress2d
 
     tess = Tessellation.from_frame(before)
+    struct = fabric.structure(before, tess=tess)
     y = before.pos[:, 1]
     h = float(np.sum(tess.top_length * (y + before.radius)) / tess.top_length.sum())
     gamma = strain.area_fraction(tess, before.radius)
@@ -184,7 +185,9 @@ def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, 
         "ratio_voigt_to_measured": th["voigt"].E / E,
         "ratio_voigt_paper_formula_to_measured": th["voigt_paper_formula"].E / E,
         "X": X,
+        "rattlers": int(struct.contacts.n_rattlers),
         **contact_changes(before, after, law.mu, law.mu_base),
+        "structure": struct.as_dict(),
         "fits": {**fits, "C22": c22, "C12": c12, "dE22_displacement_profile": fit_prof},
         "theory": {k: v.as_dict() for k, v in th.items()},
         "units": {"stress": f"m g / l = {stress_unit:.6g} N/m (l = {units.length} m)",
