@@ -1,0 +1,426 @@
+"""Exact linear response of the frozen contact network to a gravity change (NOTES §2.4).
+
+The contacts of a rest state are frozen: every force-carrying contact becomes a linear
+normal spring ``kn`` and tangential spring ``kt`` (the engine's law without dashpots and,
+by default, without the Coulomb cap), the base is a fixed ground, and the pile's response
+to a gravity change ``dg = g_after - g_before`` is the solution of ``K dq = dF``.
+
+Unknowns (3N): ``q_A = (u_x, u_y, theta)`` per disk [m, m, rad], theta anticlockwise.
+For a contact c = (A, B) with unit normal n from A to B, tangent ``t = (-n_y, n_x)`` and
+arm lengths a_A, a_B (centre to contact point)::
+
+    Delta = u_B - u_A - (a_A theta_A + a_B theta_B) t
+    W = 1/2 sum_c [ kn (Delta.n)^2 + kt_c (Delta.t)^2 ]
+    dfn = -kn Delta.n            (normal force increment, compression positive)
+    dft = kt_c Delta.t           (tangential force increment on A along t)
+
+This is the engine's kinematics: the tangential spring grows by the relative tangential
+velocity of A's contact point with respect to B's, ``g = v_A - v_B + (w_A a_A + w_B a_B)
+t``, and ``ft = -kt * spring``; the force on A is ``-fn n + ft t`` and both disks get the
+torque ``a ft``. A base contact (j = -1, n = (0, -1), t = (1, 0)) is a spring to the fixed
+ground with ``Delta = -u_A - a_A theta_A t`` (contact point at the disk's bottom). The
+load is ``dF_A = (0, -m_A dg, 0)``: gravity acts along -y, so a reduction (dg < 0) pushes
+up. Equilibrium is ``K dq = dF`` (contact forces ``-dW/dq`` plus the load vanish).
+
+Choices (all documented in :func:`solve`):
+
+* arms: ``"radius"`` (default) uses a_A = r_A, exactly as the engine's torque and contact
+  velocity; ``"contact"`` uses |arm_i|, |arm_j| of the Frame (middle of the overlap, which
+  differs by overlap/2 ~ 1e-3 of a radius).
+* contacts with fn = 0 are dropped; contacts at the Coulomb limit,
+  ``|ft| >= (1 - tol) mu fn`` (``mu_base`` for the base), are *sliding*: by default they
+  keep only their normal spring (``sliding="normal"``, kt -> 0); ``"keep"`` keeps kt,
+  ``"drop"`` removes the contact.
+* the prestress (geometric) stiffness, terms ~ f/L from the rotation of a loaded contact,
+  is omitted: it is O(f/(kn L)) ~ 1e-3 of the elastic terms here.
+
+Zero modes (singular K) are handled explicitly, never by returning a pseudo-solution:
+
+1. *unsupported* disks, those with no force-carrying contact or in a cluster with no
+   path of contacts to the base (graph components without the ground), get all three
+   dofs fixed at zero; their load is reported as ``lost_load`` and left out of the
+   residual;
+2. *local* modes: the null space of each disk's own 3x3 stiffness block (rotation
+   scaled by the radius), e.g. the rolling mode of a disk with one contact, or the
+   rotation of a disk whose only springs are normal (all contacts sliding), are exact
+   zero modes of K (K is positive semi-definite); they are projected out (the solution
+   has no component along them);
+3. *collective* mechanisms (e.g. a chain of disks with two diametrically opposite
+   contacts that can roll like gears) are found by an LDL-type factorisation with
+   diagonal pivots of K + eps D: a pivot below ``pivot_tol`` of its diagonal marks one
+   dof of a mechanism, which is fixed (the FE "auto-SPC"), and K is refactorised.
+
+Every fixed mode is counted in the result; the result's ``residual`` is
+``||K dq - dF|| / ||dF||`` over the supported disks (rotational rows divided by the
+radius, so every row is a force), and :func:`solve` raises :class:`FrozenError` when it
+exceeds ``max_residual`` (the load drives a mechanism, or the solve failed).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from scipy.sparse.csgraph import connected_components
+
+from ..errors import DiskpileError
+from ..frame import Frame
+
+SLIDING = ("normal", "keep", "drop")
+ARMS = ("radius", "contact")
+
+
+class FrozenError(DiskpileError, ValueError):
+    """A frozen-network solve that cannot give a valid answer (one line)."""
+
+
+@dataclass(frozen=True)
+class Network:
+    """The frozen springs of a Frame (arrays over all C contacts of the Frame).
+
+    Attributes:
+        keep: (C,) contacts that carry a spring (fn > 0, not dropped).
+        sliding: (C,) contacts at the Coulomb limit (whatever the treatment).
+        kn, kt: (C,) normal and tangential stiffness of each contact [N/m] (0 if not kept).
+        arm_a, arm_b: (C,) arm lengths of i and j [m] (arm_b of base rows unused).
+        bn, bt: (C, 3N) sparse maps q -> Delta.n and q -> Delta.t [m].
+    """
+
+    keep: np.ndarray
+    sliding: np.ndarray
+    kn: np.ndarray
+    kt: np.ndarray
+    arm_a: np.ndarray
+    arm_b: np.ndarray
+    bn: sp.csr_matrix
+    bt: sp.csr_matrix
+
+    @property
+    def stiffness(self) -> sp.csr_matrix:
+        """(3N, 3N) K = Bn^T kn Bn + Bt^T kt Bt [N/m, N, N m]."""
+        return (self.bn.T @ sp.diags(self.kn) @ self.bn
+                + self.bt.T @ sp.diags(self.kt) @ self.bt).tocsr()
+
+
+@dataclass(frozen=True)
+class FrozenResponse:
+    """The frozen network's response to a gravity change ``dg``.
+
+    Attributes:
+        du: (N, 2) displacement increments [m]; dtheta: (N,) rotations [rad].
+        dfn, dft: (C,) force increments of the Frame's contacts [N] (0 where not kept).
+        keep, sliding: (C,) masks as in :class:`Network`.
+        n_sliding: number of sliding contacts (treated as ``sliding_mode``).
+        sliding_mode: "normal", "keep" or "drop".
+        unsupported: indices of disks fixed entirely (no contact or no path to the base).
+        local_modes: number of per-disk zero modes projected out.
+        collective_modes: number of mechanism dofs fixed by the pivot test.
+        lost_load: |load| on the unsupported disks / |load| [-].
+        residual: ||K dq - dF|| / ||dF|| over the supported disks [-].
+        dg: the gravity change [m/s^2]; gravity: g before [m/s^2].
+        stiffness: the (3N, 3N) sparse K [N/m, N, N m].
+    """
+
+    du: np.ndarray
+    dtheta: np.ndarray
+    dfn: np.ndarray
+    dft: np.ndarray
+    keep: np.ndarray
+    sliding: np.ndarray
+    n_sliding: int
+    sliding_mode: str
+    unsupported: np.ndarray
+    local_modes: int
+    collective_modes: int
+    lost_load: float
+    residual: float
+    dg: float
+    gravity: float
+    stiffness: sp.csr_matrix = field(repr=False)
+
+    @property
+    def fixed_dofs(self) -> int:
+        """Number of dofs fixed or projected out (3 per unsupported disk + the modes)."""
+        return 3 * len(self.unsupported) + self.local_modes + self.collective_modes
+
+    @property
+    def dq(self) -> np.ndarray:
+        """(3N,) the solution (u_x, u_y, theta per disk)."""
+        return np.column_stack([self.du, self.dtheta]).ravel()
+
+    def after_frame(self, before: Frame) -> Frame:
+        """The predicted "after" Frame (see :func:`frozen_after_frame`)."""
+        return frozen_after_frame(before, self)
+
+
+def _law_values(law, kn, kt, mu, mu_base):
+    def pick(name, value):
+        if value is not None:
+            return float(value)
+        if law is None or not hasattr(law, name):
+            raise FrozenError(f"frozen network: no {name} given (pass law= or {name}=)")
+        return float(getattr(law, name))
+
+    kn, kt, mu = pick("kn", kn), pick("kt", kt), pick("mu", mu)
+    if mu_base is None:
+        mu_base = getattr(law, "mu_base", mu) if law is not None else mu
+    return kn, kt, mu, float(mu_base)
+
+
+def network(frame: Frame, law=None, *, kn=None, kt=None, mu=None, mu_base=None,
+            tol: float = 1e-3, sliding: str = "normal", arms: str = "radius") -> Network:
+    """The frozen springs of ``frame``.
+
+    Args:
+        frame: the rest state.
+        law: an object with ``kn, kt, mu, mu_base`` (e.g. :class:`diskpile.law.ContactLaw`);
+            the keyword values override it.
+        tol: a contact slides when |ft| >= (1 - tol) mu fn.
+        sliding: "normal" (kt -> 0, default), "keep" (kt kept) or "drop" (no spring).
+        arms: "radius" (engine) or "contact" (|arm_i|, |arm_j| of the Frame).
+    """
+    if sliding not in SLIDING:
+        raise FrozenError(f"frozen network: sliding = {sliding!r}, expected one of {SLIDING}")
+    if arms not in ARMS:
+        raise FrozenError(f"frozen network: arms = {arms!r}, expected one of {ARMS}")
+    kn, kt, mu, mu_base = _law_values(law, kn, kt, mu, mu_base)
+    n, c = frame.n, len(frame.i)
+    base = frame.base
+    mu_c = np.where(base, mu_base, mu)
+    carrying = frame.fn > 0
+    slide = carrying & (np.abs(frame.ft) >= (1.0 - tol) * mu_c * frame.fn)
+    keep = carrying & ~(slide & (sliding == "drop"))
+    kn_c = np.where(keep, kn, 0.0)
+    kt_c = np.where(keep & ~(slide & (sliding == "normal")), kt, 0.0)
+    if arms == "radius":
+        arm_a = frame.radius[frame.i]
+        arm_b = np.where(base, 0.0, frame.radius[np.maximum(frame.j, 0)])
+    else:
+        arm_a = np.hypot(*frame.arm_i.T)
+        arm_b = np.where(base, 0.0, np.hypot(*frame.arm_j.T))
+    nrm, tan = frame.normal, frame.tangent
+    a, b = frame.i, np.maximum(frame.j, 0)
+    disk = ~base
+    rows = np.arange(c)
+    # Delta.n = n.(u_B - u_A); Delta.t = t.(u_B - u_A) - a_A theta_A - a_B theta_B
+    zero = np.zeros(c)
+    cols_a = 3 * a[:, None] + np.arange(3)
+    cols_b = 3 * b[:, None] + np.arange(3)
+    vals_na = np.column_stack([-nrm, zero])
+    vals_ta = np.column_stack([-tan, -arm_a])
+    vals_nb = np.column_stack([nrm, zero])
+    vals_tb = np.column_stack([tan, -arm_b])
+
+    def assemble(va, vb):
+        r = np.concatenate([np.repeat(rows, 3), np.repeat(rows[disk], 3)])
+        cc = np.concatenate([cols_a.ravel(), cols_b[disk].ravel()])
+        v = np.concatenate([va.ravel(), vb[disk].ravel()])
+        return sp.csr_matrix((v, (r, cc)), shape=(c, 3 * n))
+
+    return Network(keep=keep, sliding=slide, kn=kn_c, kt=kt_c, arm_a=arm_a, arm_b=arm_b,
+                   bn=assemble(vals_na, vals_nb), bt=assemble(vals_ta, vals_tb))
+
+
+def stiffness(frame: Frame, law=None, **kw) -> sp.csr_matrix:
+    """(3N, 3N) sparse stiffness K of the frozen network (keywords as :func:`network`)."""
+    return network(frame, law, **kw).stiffness
+
+
+def load(frame: Frame, dg: float) -> np.ndarray:
+    """(3N,) load increment of a gravity change dg [m/s^2]: (0, -m dg, 0) per disk [N]."""
+    f = np.zeros((frame.n, 3))
+    f[:, 1] = -frame.mass * dg
+    return f.ravel()
+
+
+def _supported(frame: Frame, keep: np.ndarray) -> np.ndarray:
+    """(N,) disks joined to the base by a path of kept contacts."""
+    n = frame.n
+    jj = np.where(frame.j < 0, n, frame.j)
+    g = sp.coo_matrix((np.ones(keep.sum()), (frame.i[keep], jj[keep])), shape=(n + 1, n + 1))
+    _, label = connected_components(g, directed=False)
+    return label[:n] == label[n]
+
+
+def _dissection(frame: Frame, keep: np.ndarray, leaf: int = 64) -> np.ndarray:
+    """(N,) a nested-dissection order of the disks: recursive median cuts of the longer
+    side (x taken modulo the period), the separator (the smaller side's disks touching the
+    other side through a kept contact) ordered after both halves."""
+    n = frame.n
+    d = keep & ~frame.base
+    adj = sp.coo_matrix((np.ones(d.sum()), (frame.i[d], frame.j[d])), shape=(n, n))
+    adj = (adj + adj.T).tocsr()
+    xy = np.array(frame.pos)
+    xy[:, 0] %= frame.width
+    side_of = np.full(n, -1)
+    out = []
+    todo = [("split", np.arange(n))]
+    while todo:
+        what, ids = todo.pop()
+        if what == "emit" or len(ids) <= leaf:
+            out.append(ids)
+            continue
+        p = xy[ids]
+        ext = p.max(0) - p.min(0)
+        if ext[0] > 0.9 * frame.width:  # spans the period: an x cut needs two separators
+            ext[0] *= 0.5
+        ax = int(np.argmax(ext))
+        side = p[:, ax] <= np.median(p[:, ax])
+        side_of[ids] = side
+        sub = adj[ids]
+        rows = np.repeat(np.arange(len(ids)), np.diff(sub.indptr))
+        other = side_of[sub.indices]
+        cross = (other >= 0) & (other != side[rows])
+        side_of[ids] = -1
+        touch = np.zeros(len(ids), bool)
+        touch[rows[cross]] = True
+        sa, sb = touch & side, touch & ~side
+        sep = sa if sa.sum() <= sb.sum() else sb
+        a, b = ids[side & ~sep], ids[~side & ~sep]
+        if len(a) == 0 or len(b) == 0:
+            out.append(ids)
+            continue
+        # stack: last pushed is done first; final order a, b, separator
+        todo += [("emit", ids[sep]), ("split", b), ("split", a)]
+    return np.concatenate(out)
+
+
+def solve(frame: Frame, dg: float, law=None, *, kn=None, kt=None, mu=None, mu_base=None,
+          tol: float = 1e-3, sliding: str = "normal", arms: str = "radius",
+          null_tol: float = 1e-9, pivot_tol: float = 1e-7, eps: float = 1e-10,
+          max_residual: float = 1e-6) -> FrozenResponse:
+    """Linear response of the frozen network of ``frame`` to the gravity change ``dg``.
+
+    Args:
+        frame: the rest state ("before"), gravity ``frame.gravity``.
+        dg: g_after - g_before [m/s^2] (< 0 for a reduction).
+        law, kn, kt, mu, mu_base, tol, sliding, arms: as :func:`network`.
+        null_tol: a per-disk block eigenvalue below null_tol * max(kn, kt) is a local
+            zero mode (blocks scaled to force units: rotation dof r theta).
+        pivot_tol: a factorisation pivot below pivot_tol times its diagonal entry marks a
+            collective mechanism dof (fixed, then K is refactorised).
+        eps: relative diagonal shift used only while searching for mechanism pivots.
+        max_residual: raise :class:`FrozenError` above this relative residual.
+
+    Returns:
+        :class:`FrozenResponse`.
+    """
+    net = network(frame, law, kn=kn, kt=kt, mu=mu, mu_base=mu_base, tol=tol,
+                  sliding=sliding, arms=arms)
+    n = frame.n
+    k_phys = net.stiffness
+    f_phys = load(frame, dg)
+    # scaled dofs z = (u_x, u_y, r theta): every row in force units, blocks comparable
+    scale = np.column_stack([np.ones(n), np.ones(n), 1.0 / frame.radius]).ravel()
+    s = sp.diags(scale)
+    ks = (s @ k_phys @ s).tocsr()
+    fs = scale * f_phys
+    kref = max(np.max(net.kn, initial=0.0), np.max(net.kt, initial=0.0))
+    if kref <= 0:
+        raise FrozenError("frozen network: no force-carrying contact")
+
+    supported = _supported(frame, net.keep)
+    # local zero modes: eigen-decomposition of each disk's own 3x3 block
+    coo = ks.tocoo()
+    same = coo.row // 3 == coo.col // 3
+    blocks = np.zeros((n, 3, 3))
+    np.add.at(blocks, (coo.row[same] // 3, coo.row[same] % 3, coo.col[same] % 3),
+              coo.data[same])
+    lam, vec = np.linalg.eigh(blocks)
+    live = (lam > null_tol * kref) & supported[:, None]
+    local_modes = int((~live[supported]).sum())
+    # basis T: for each supported disk, its non-null block eigenvectors
+    d_idx, k_idx = np.nonzero(live)
+    ncol = len(d_idx)
+    t_rows = (3 * d_idx[:, None] + np.arange(3)).ravel()
+    t_cols = np.repeat(np.arange(ncol), 3)
+    t_vals = vec[d_idx, :, k_idx].ravel()
+    basis = sp.csr_matrix((t_vals, (t_rows, t_cols)), shape=(3 * n, ncol))
+    kr = (basis.T @ ks @ basis).tocsc()
+    fr = basis.T @ fs
+
+    # fill-reducing order: geometric nested dissection of the disks (dofs kept by disk)
+    rank = np.empty(n, np.int64)
+    rank[_dissection(frame, net.keep)] = np.arange(n)
+    order = np.argsort(rank[d_idx], kind="stable")
+    kr = kr[order][:, order].tocsc()
+    fr = fr[order]
+    # collective mechanisms: diagonal-pivot (LDL-type) factorisation of K + eps D; a
+    # pivot below pivot_tol of its diagonal is a mechanism dof: fix it and refactorise
+    diag = kr.diagonal()
+    free = np.ones(ncol, bool)
+    collective = 0
+    for _ in range(50):
+        sub = kr[free][:, free] if collective else kr
+        dsub = diag[free]
+        lu = spla.splu((sub + sp.diags(eps * dsub)).tocsc(), permc_spec="NATURAL",
+                       diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+        piv = np.abs(lu.U.diagonal())
+        small = piv < pivot_tol * dsub[lu.perm_c]
+        if not small.any():
+            break
+        where = np.flatnonzero(free)[lu.perm_c[small]]
+        free[where] = False
+        collective += len(where)
+    else:  # pragma: no cover - pathological
+        raise FrozenError("frozen network: mechanism search did not converge")
+    # solve K y = f with the shifted factors and iterative refinement (each step gains
+    # a factor ~ eps * cond; stop at round-off)
+    y = np.zeros(ncol)
+    rhs = fr[free]
+    yf = np.zeros(free.sum())
+    fscale = np.linalg.norm(rhs)
+    last = np.inf
+    for _ in range(10):
+        r = rhs - sub @ yf
+        rn = np.linalg.norm(r)
+        if fscale == 0 or rn <= 1e-14 * fscale or rn > 0.5 * last:
+            break
+        yf += lu.solve(r)
+        last = rn
+    y[free] = yf
+    y = y[np.argsort(order)]
+    z = basis @ y
+    dq = scale * z
+
+    sup3 = np.repeat(supported, 3)
+    res = (ks @ z - fs)[sup3]
+    fnorm = np.linalg.norm(fs[sup3])
+    residual = float(np.linalg.norm(res) / fnorm) if fnorm > 0 else 0.0
+    total = np.linalg.norm(fs)
+    lost = float(np.linalg.norm(fs[~sup3]) / total) if total > 0 else 0.0
+    if not np.all(np.isfinite(dq)) or residual > max_residual:
+        raise FrozenError(f"frozen network: relative residual {residual:.3g} > "
+                          f"{max_residual:g} (the load drives a mechanism of the network)")
+    dn = net.bn @ dq
+    dt = net.bt @ dq
+    q = dq.reshape(n, 3)
+    return FrozenResponse(du=q[:, :2].copy(), dtheta=q[:, 2].copy(), dfn=-net.kn * dn,
+                          dft=net.kt * dt, keep=net.keep, sliding=net.sliding,
+                          n_sliding=int(net.sliding.sum()), sliding_mode=sliding,
+                          unsupported=np.flatnonzero(~supported), local_modes=local_modes,
+                          collective_modes=collective, lost_load=lost, residual=residual,
+                          dg=float(dg), gravity=frame.gravity, stiffness=k_phys)
+
+
+def frozen_after_frame(before: Frame, result: FrozenResponse) -> Frame:
+    """The "after" Frame predicted by the frozen network, for the stress/strain/profile
+    measurements: positions ``pos + du``, forces ``fn + dfn``, ``ft + dft``, gravity
+    ``g + dg``, the same contacts (in the same order) with disk-pair normals recomputed
+    from the displaced centres (the base normal stays (0, -1))."""
+    if result.du.shape != before.pos.shape or len(result.dfn) != len(before.i):
+        raise FrozenError("frozen after frame: the result belongs to another frame")
+    pos = before.pos + result.du
+    normal = np.array(before.normal)
+    disk = ~before.base
+    b = before.branch[disk] + result.du[before.j[disk]] - result.du[before.i[disk]]
+    normal[disk] = b / np.hypot(*b.T)[:, None]
+    return Frame.from_arrays(before.width, pos, before.radius, before.mass, before.i,
+                             before.j, normal, before.fn + result.dfn, before.ft + result.dft,
+                             before.gravity + result.dg)
+
+
+__all__ = ["FrozenError", "FrozenResponse", "Network", "network", "stiffness", "load",
+           "solve", "frozen_after_frame"]
