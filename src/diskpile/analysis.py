@@ -25,7 +25,7 @@ from .frame import Frame
 from .io import Run, load_run
 from .measure import fabric, profiles, strain, stress
 from .measure.tessellation import Tessellation
-from .theory import moduli
+from .theory import frozen, moduli
 
 #: sliding: |ft| at least this fraction of mu fn
 SLIDING = 1.0 - 1e-3
@@ -51,6 +51,92 @@ def _fit(x, v):
     f = profiles.fit_line(x[keep], v[keep])
     return {"slope": f.slope, "slope_err": f.slope_err, "intercept": f.intercept,
             "intercept_err": f.intercept_err, "n": f.n}
+
+
+@dataclass(frozen=True)
+class _Geometry:
+    """What the measurement of a frame pair needs besides the frames."""
+
+    tess: Tessellation
+    h: float
+    gamma: float
+    d_max: float
+    stress_unit: float
+    options: Options
+
+
+def _measure(before: Frame, after: Frame, geo: _Geometry) -> tuple[dict, list]:
+    """Increments, slice profiles, interior fits and elastic constants of one frame pair
+    (the DEM's "after", or a prediction of it); returns (numbers, per-slice rows)."""
+    tess, d_max, unit, options = geo.tess, geo.d_max, geo.stress_unit, geo.options
+    y = before.pos[:, 1]
+    u = after.pos - before.pos
+    dsig = stress.increment(before, after, tess.area)
+    grad = {"delaunay": strain.delaunay_gradient(tess, u),
+            "voronoi": strain.voronoi_gradient(tess, u),
+            "paper": strain.paper_gradient(tess, u, before.radius, geo.gamma)}
+    e22 = {k: strain.symmetric(g)[:, 1, 1] for k, g in grad.items()}
+    width = options.slice_dmax * d_max
+    ok = np.isfinite(e22["delaunay"])
+    sl = profiles.slices(y, np.stack([dsig[:, 0, 0], dsig[:, 1, 1], dsig[:, 0, 1]], 1),
+                         tess.area, width)
+    se = {k: profiles.slices(y[ok], v[ok], tess.mesh_area[ok], width) for k, v in e22.items()}
+    interior = (sl.centre >= options.exclude_base_dmax * d_max) & \
+               (sl.centre <= geo.h - options.exclude_top_dmax * d_max)
+
+    def slice_ids(p):
+        return np.floor(p.centre / width).astype(int)
+
+    # every strain profile shares the slices of the stress profile
+    idx = {c: s for s, c in enumerate(slice_ids(sl))}
+    e_sl = {k: np.full(len(sl.centre), np.nan) for k in e22}
+    for k, p in se.items():
+        for c, v in zip(slice_ids(p), p.value):
+            e_sl[k][idx[c]] = v
+    # strain fluctuation per slice: mean |E22_disk - slice mean| / |slice mean|
+    k_of = np.floor(y / width).astype(int)
+    fluct = np.full(len(sl.centre), np.nan)
+    for s, c in enumerate(slice_ids(sl)):
+        m = (k_of == c) & ok
+        if m.any() and np.isfinite(e_sl["delaunay"][s]):
+            fluct[s] = np.mean(np.abs(e22["delaunay"][m] - e_sl["delaunay"][s])) / \
+                abs(e_sl["delaunay"][s])
+
+    yi = sl.mean_y[interior] / d_max
+    s11 = sl.value[interior, 0] / unit
+    s22 = sl.value[interior, 1] / unit
+    fits = {"dsigma11": _fit(yi, s11), "dsigma22": _fit(yi, s22),
+            "dE22": _fit(yi, e_sl["delaunay"][interior]),
+            "dE22_voronoi": _fit(yi, e_sl["voronoi"][interior]),
+            "dE22_paper_formula": _fit(yi, e_sl["paper"][interior]),
+            "C22": _fit(e_sl["delaunay"][interior], s22),
+            "C12": _fit(e_sl["delaunay"][interior], s11)}
+    # the independent check of E22 from displacements alone: in the interior the
+    # continuum u_y is quadratic in y, so E22 = d<u_y>/dy has slope 2 c2 (per D_max: 2 c2 D)
+    inner = (y >= options.exclude_base_dmax * d_max) & \
+        (y <= geo.h - options.exclude_top_dmax * d_max)
+    c2, c1, _ = np.polyfit(y[inner] / d_max, u[inner, 1] / d_max, 2)
+    fits["dE22_displacement_profile"] = {
+        "slope": 2 * c2, "intercept": c1, "n": int(inner.sum()),
+        "method": "quadratic least-squares fit of u_y(y) over interior disks"}
+    nu = fits["dsigma11"]["slope"] / fits["dsigma22"]["slope"]
+    C22 = fits["C22"]["slope"]
+    numbers = {"poisson_ratio": nu, "C22": C22, "C12": fits["C12"]["slope"],
+               "youngs_modulus": (1 - nu**2) * C22,
+               "strain_fluctuation": float(np.nanmean(fluct[interior])), "fits": fits}
+    rows = []
+    for s in range(len(sl.centre)):
+        nu_s = sl.value[s, 0] / sl.value[s, 1]
+        rows.append({"y_centre_dmax": sl.centre[s] / d_max, "y_mean_dmax": sl.mean_y[s] / d_max,
+                     "disks": int(sl.count[s]), "interior": bool(interior[s]),
+                     "dsigma11": sl.value[s, 0] / unit, "dsigma22": sl.value[s, 1] / unit,
+                     "dsigma12": sl.value[s, 2] / unit,
+                     "dE22": e_sl["delaunay"][s], "dE22_voronoi": e_sl["voronoi"][s],
+                     "dE22_paper_formula": e_sl["paper"][s], "poisson_ratio": nu_s,
+                     "youngs_modulus": (1 - nu_s**2) * sl.value[s, 1] / unit
+                     / e_sl["delaunay"][s],
+                     "strain_fluctuation": fluct[s]})
+    return numbers, rows
 
 
 def contact_changes(before: Frame, after: Frame, mu: float, mu_base: float) -> dict:
@@ -88,60 +174,16 @@ def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, 
 
     tess = Tessellation.from_frame(before)
     struct = fabric.structure(before, tess=tess)
-    y = before.pos[:, 1]
-    h = float(np.sum(tess.top_length * (y + before.radius)) / tess.top_length.sum())
+    h = float(np.sum(tess.top_length * (before.pos[:, 1] + before.radius))
+              / tess.top_length.sum())
     gamma = strain.area_fraction(tess, before.radius)
-    u = after.pos - before.pos
-    dsig = stress.increment(before, after, tess.area)
-    grad = {"delaunay": strain.delaunay_gradient(tess, u),
-            "voronoi": strain.voronoi_gradient(tess, u),
-            "paper": strain.paper_gradient(tess, u, before.radius, gamma)}
-    e22 = {k: strain.symmetric(g)[:, 1, 1] for k, g in grad.items()}
-
-    width = options.slice_dmax * d_max
-    ok = np.isfinite(e22["delaunay"])
-    area = tess.area
-    sl = profiles.slices(y, np.stack([dsig[:, 0, 0], dsig[:, 1, 1], dsig[:, 0, 1]], 1), area,
-                         width)
-    se = {k: profiles.slices(y[ok], v[ok], tess.mesh_area[ok], width) for k, v in e22.items()}
-    interior = (sl.centre >= options.exclude_base_dmax * d_max) & \
-               (sl.centre <= h - options.exclude_top_dmax * d_max)
-    # every strain profile shares the slices of the stress profile (same centres)
-    def slice_ids(p):
-        return np.floor(p.centre / width).astype(int)
-
-    idx = {c: s for s, c in enumerate(slice_ids(sl))}
-    e_sl = {k: np.full(len(sl.centre), np.nan) for k in e22}
-    for k, p in se.items():
-        for c, v in zip(slice_ids(p), p.value):
-            e_sl[k][idx[c]] = v
-    # strain fluctuation per slice: mean |E22_disk - slice mean| / |slice mean|
-    k_of = np.floor(y / width).astype(int)
-    fluct = np.full(len(sl.centre), np.nan)
-    for s, c in enumerate(slice_ids(sl)):
-        m = (k_of == c) & ok
-        if m.any() and np.isfinite(e_sl["delaunay"][s]):
-            fluct[s] = np.mean(np.abs(e22["delaunay"][m] - e_sl["delaunay"][s])) / \
-                abs(e_sl["delaunay"][s])
-
-    yi = sl.mean_y[interior] / d_max
-    s11 = sl.value[interior, 0] / stress_unit
-    s22 = sl.value[interior, 1] / stress_unit
-    fits = {"dsigma11": _fit(yi, s11), "dsigma22": _fit(yi, s22),
-            "dE22": _fit(yi, e_sl["delaunay"][interior]),
-            "dE22_voronoi": _fit(yi, e_sl["voronoi"][interior]),
-            "dE22_paper_formula": _fit(yi, e_sl["paper"][interior])}
-    c22 = _fit(e_sl["delaunay"][interior], s22)
-    c12 = _fit(e_sl["delaunay"][interior], s11)
-    nu = fits["dsigma11"]["slope"] / fits["dsigma22"]["slope"]
-    C22 = c22["slope"]
-    E = (1 - nu**2) * C22
-    # the independent check of E22 from displacements alone: in the interior the
-    # continuum u_y is quadratic in y, so E22 = d<u_y>/dy has slope 2 c2 (per D_max: 2 c2 D)
-    inner = (y >= options.exclude_base_dmax * d_max) & (y <= h - options.exclude_top_dmax * d_max)
-    c2, c1, _ = np.polyfit(y[inner] / d_max, u[inner, 1] / d_max, 2)
-    fit_prof = {"slope": 2 * c2, "intercept": c1, "n": int(inner.sum()),
-                "method": "quadratic least-squares fit of u_y(y) over interior disks"}
+    geo = _Geometry(tess, h, gamma, d_max, stress_unit, options)
+    dem, rows = _measure(before, after, geo)
+    dg = g_a - g_b
+    frozen_res = frozen.solve(before, dg, law)
+    frz, _ = _measure(before, frozen.frozen_after_frame(before, frozen_res), geo)
+    fits = dem["fits"]
+    nu, C22, E = dem["poisson_ratio"], dem["C22"], dem["youngs_modulus"]
 
     # geometry for the theories: force-carrying disk-disk contacts over the tessellated area
     disk = ~before.base
@@ -155,7 +197,6 @@ def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, 
           "uniform_stress": moduli.uniform_stress(X, kn_, kt_)}
     cv = moduli.voigt_tensor(before.branch[disk], A, law.kn, law.kt) / stress_unit
     rho = cfg.particles.areal_density * gamma
-    dg = g_a - g_b
     cont_slope = rho * dg * d_max / stress_unit   # d(dsigma22')/d(y/D)
 
     results = {
@@ -169,12 +210,22 @@ def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, 
         "slope_dE22": fits["dE22"]["slope"],
         "slope_dE22_voronoi": fits["dE22_voronoi"]["slope"],
         "slope_dE22_paper_formula": fits["dE22_paper_formula"]["slope"],
-        "slope_dE22_displacement_profile": fit_prof["slope"],
+        "slope_dE22_displacement_profile": fits["dE22_displacement_profile"]["slope"],
         "slope_dsigma22_continuum": cont_slope,
         "poisson_ratio": nu,
-        "C22": C22, "C12": c12["slope"],
+        "C22": C22, "C12": dem["C12"],
         "youngs_modulus": E, "youngs_modulus_si": E * stress_unit,
-        "strain_fluctuation": float(np.nanmean(fluct[interior])),
+        "strain_fluctuation": dem["strain_fluctuation"],
+        "poisson_ratio_frozen_network": frz["poisson_ratio"],
+        "youngs_modulus_frozen_network": frz["youngs_modulus"],
+        "C22_frozen_network": frz["C22"], "C12_frozen_network": frz["C12"],
+        "strain_fluctuation_frozen_network": frz["strain_fluctuation"],
+        "ratio_frozen_network_to_measured": frz["youngs_modulus"] / E,
+        "frozen_network": {"n_sliding": int(frozen_res.n_sliding),
+                           "unsupported": int(np.size(frozen_res.unsupported)),
+                           "local_modes": int(frozen_res.local_modes),
+                           "collective_modes": int(frozen_res.collective_modes),
+                           "residual": float(frozen_res.residual), "fits": frz["fits"]},
         "poisson_ratio_voigt": th["voigt"].nu, "youngs_modulus_voigt": th["voigt"].E,
         "youngs_modulus_voigt_paper_formula": th["voigt_paper_formula"].E,
         "poisson_ratio_voigt_paper_formula": th["voigt_paper_formula"].nu,
@@ -188,26 +239,13 @@ def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, 
         "rattlers": int(struct.contacts.n_rattlers),
         **contact_changes(before, after, law.mu, law.mu_base),
         "structure": struct.as_dict(),
-        "fits": {**fits, "C22": c22, "C12": c12, "dE22_displacement_profile": fit_prof},
+        "fits": fits,
         "theory": {k: v.as_dict() for k, v in th.items()},
         "units": {"stress": f"m g / l = {stress_unit:.6g} N/m (l = {units.length} m)",
                   "height": f"D_max = {d_max} m", "moduli": "same as stress",
                   "slopes": "dimensionless stress (or strain) per D_max of height"},
         "options": options.__dict__,
     }
-    rows = []
-    for s in range(len(sl.centre)):
-        rows.append({"y_centre_dmax": sl.centre[s] / d_max, "y_mean_dmax": sl.mean_y[s] / d_max,
-                     "disks": int(sl.count[s]), "interior": bool(interior[s]),
-                     "dsigma11": sl.value[s, 0] / stress_unit,
-                     "dsigma22": sl.value[s, 1] / stress_unit,
-                     "dsigma12": sl.value[s, 2] / stress_unit,
-                     "dE22": e_sl["delaunay"][s], "dE22_voronoi": e_sl["voronoi"][s],
-                     "dE22_paper_formula": e_sl["paper"][s],
-                     "poisson_ratio": sl.value[s, 0] / sl.value[s, 1],
-                     "youngs_modulus": (1 - (sl.value[s, 0] / sl.value[s, 1]) ** 2)
-                     * sl.value[s, 1] / stress_unit / e_sl["delaunay"][s],
-                     "strain_fluctuation": fluct[s]})
     return results, rows
 
 
