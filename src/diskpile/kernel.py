@@ -255,7 +255,6 @@ _advance_serial = jit()(_advance)
 _advance_par = jit(parallel=True)(_advance)
 
 
-@jit()
 def advance(pos, vel, theta, omega, force, torque, radius, mass, inv_mass, inv_inertia, pairs,
             row, shift, xi, fn, ft, xi_base, fn_base, ft_base, ref_pos, width, height, gravity,
             law, dt, half_skin, nsteps, forces_pending, bounds, cross_start, cross, pfx, pfy,
@@ -273,7 +272,9 @@ def advance(pos, vel, theta, omega, force, torque, radius, mass, inv_mass, inv_i
             step must be finished (forces + closing kick) before new steps start.
         bounds, cross_start, cross: the chunking of :func:`chunks`;
         pfx, pfy, touch: (P,) float, float, int8 work arrays.
-        parallel: run the chunks on threads.
+        parallel: run the chunks on threads. The choice is made here, in Python: a
+            compiled caller of the multithreaded variant would start numba's worker
+            threads even for serial runs, and they were seen to burn a second core.
 
     Returns:
         (steps completed, status OK/REBUILD/BAD, the flagged disk for BAD or -1): BAD for
@@ -281,20 +282,13 @@ def advance(pos, vel, theta, omega, force, torque, radius, mass, inv_mass, inv_i
         non-finite velocity; the first such disk. On REBUILD the count excludes the step
         whose drift is done and whose forces are pending.
     """
-    if parallel:
-        return _advance_par(pos, vel, theta, omega, force, torque, radius, mass, inv_mass,
-                            inv_inertia, pairs, row, shift, xi, fn, ft, xi_base, fn_base,
-                            ft_base, ref_pos, width, height, gravity, law, dt, half_skin,
-                            nsteps, forces_pending, bounds, cross_start, cross, pfx, pfy,
-                            touch)
-    return _advance_serial(pos, vel, theta, omega, force, torque, radius, mass, inv_mass,
-                           inv_inertia, pairs, row, shift, xi, fn, ft, xi_base, fn_base,
-                           ft_base, ref_pos, width, height, gravity, law, dt, half_skin,
-                           nsteps, forces_pending, bounds, cross_start, cross, pfx, pfy,
-                           touch)
+    step_loop = _advance_par if parallel else _advance_serial
+    return step_loop(pos, vel, theta, omega, force, torque, radius, mass, inv_mass,
+                     inv_inertia, pairs, row, shift, xi, fn, ft, xi_base, fn_base, ft_base,
+                     ref_pos, width, height, gravity, law, dt, half_skin, nsteps,
+                     forces_pending, bounds, cross_start, cross, pfx, pfy, touch)
 
 
-@jit()
 def compute_forces(pos, vel, omega, radius, mass, inv_mass, inv_inertia, force, torque,
                    pairs, row, shift, xi, fn, ft, xi_base, fn_base, ft_base, width, height,
                    gravity, law, dt, bounds, cross_start, cross, pfx, pfy, touch, parallel):
