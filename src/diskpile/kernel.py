@@ -25,6 +25,7 @@ Parameter vector ``law`` (from :meth:`diskpile.law.ContactLaw.as_array`):
 from __future__ import annotations
 
 import math
+import types
 
 import numpy as np
 from numba import prange
@@ -251,8 +252,20 @@ def _advance(pos, vel, theta, omega, force, torque, radius, mass, inv_mass, inv_
                 return done, REBUILD, -1
 
 
-_advance_serial = jit()(_advance)
-_advance_par = jit(parallel=True)(_advance)
+def _variant(fn, name: str):
+    """A copy of ``fn`` under another name. numba's on-disk cache names its files after a
+    function's qualified name and line and does not tell jit options apart, so two
+    variants compiled from one function would load each other's machine code (seen: the
+    "serial" loop running multithreaded and the threaded one serially)."""
+    copy = types.FunctionType(fn.__code__, fn.__globals__, name, fn.__defaults__,
+                              fn.__closure__)
+    copy.__qualname__ = name
+    copy.__doc__ = fn.__doc__
+    return copy
+
+
+_advance_serial = jit()(_variant(_advance, "_advance_serial"))
+_advance_par = jit(parallel=True)(_variant(_advance, "_advance_par"))
 
 
 def advance(pos, vel, theta, omega, force, torque, radius, mass, inv_mass, inv_inertia, pairs,
