@@ -22,7 +22,8 @@ bench: $(STAMP)
 
 reproduce: $(STAMP)
 	$(BIN)/diskpile run configs/paper.toml --out results/paper
-	@echo "run file: results/paper/run.h5 (format: docs/file-format.md)"
+	$(BIN)/diskpile analyse results/paper/run.h5
+	@echo "results: results/paper/run.h5 (docs/file-format.md), analysis.json, slices.csv"
 
 clean:
 	rm -rf results build *.egg-info
