@@ -71,3 +71,11 @@ def test_analyse_refuses_a_run_without_both_states(reference, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no stage 'before'" in err[0]
     assert main(["analyse", str(reference.path), "--slice-dmax", "-1"]) == 2
+
+
+def test_theory_command_prints_the_prediction_table(reference, capsys):
+    assert main(["theory", str(reference.path), "--slice-dmax", "0.75"]) == 0
+    out = capsys.readouterr().out
+    for label in ("measured (DEM)", "frozen network", "Voigt (correct)",
+                  "Voigt (paper's formula)", "uniform stress"):
+        assert label in out

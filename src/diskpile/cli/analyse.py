@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-__all__ = ["add_arguments", "run"]
+__all__ = ["add_arguments", "add_options", "options", "run"]
 
 HEADLINE = ("n_disks", "area_fraction", "contacts_per_disk", "slope_dsigma11",
             "slope_dsigma22", "slope_dsigma22_continuum", "slope_dE22",
@@ -23,23 +23,37 @@ HEADLINE = ("n_disks", "area_fraction", "contacts_per_disk", "slope_dsigma11",
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """RUN.h5, --out, slice and margin options."""
-    parser.add_argument("run_file", metavar="RUN.h5", help="a complete diskpile run file")
+    add_options(parser)
     parser.add_argument("--out", default=None, help="output folder (default: the run's)")
+
+
+def add_options(parser: argparse.ArgumentParser) -> None:
+    """RUN.h5 and the slice and margin options (shared with ``diskpile theory``)."""
+    parser.add_argument("run_file", metavar="RUN.h5", help="a complete diskpile run file")
     parser.add_argument("--slice-dmax", type=float, default=1.5,
                         help="slice width in largest diameters (default 1.5, the paper's)")
     parser.add_argument("--margin-dmax", type=float, default=None,
                         help="interior-fit margin from base and top (default: one slice)")
 
 
-def run(args: argparse.Namespace) -> int:
-    """Execute ``diskpile analyse``."""
-    from diskpile.analysis import Options, analyse, write
+def options(args: argparse.Namespace):
+    """The :class:`~diskpile.analysis.Options` of the command line (checked)."""
+    from diskpile.analysis import Options
     from diskpile.cli.main import CLIError
 
     if not args.slice_dmax > 0:
         raise CLIError(f"--slice-dmax must be positive, got {args.slice_dmax}")
     margin = args.slice_dmax if args.margin_dmax is None else args.margin_dmax
-    results, rows = analyse(args.run_file, Options(args.slice_dmax, margin, margin))
+    if not margin >= 0:
+        raise CLIError(f"--margin-dmax must be >= 0, got {margin}")
+    return Options(args.slice_dmax, margin, margin)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute ``diskpile analyse``."""
+    from diskpile.analysis import analyse, write
+
+    results, rows = analyse(args.run_file, options(args))
     out = Path(args.out) if args.out else Path(args.run_file).parent
     js, csv_path = write(results, rows, out)
     for key in HEADLINE:

@@ -29,6 +29,7 @@ COMMANDS = [
     ("relax", "diskpile.cli.relax"),
     ("perturb", "diskpile.cli.perturb"),
     ("analyse", "diskpile.cli.analyse"),
+    ("theory", "diskpile.cli.theory"),
 ]
 
 
