@@ -205,3 +205,21 @@ def test_stage_commands_chain(reference, tmp_path, capsys):
     assert {"before", "after"} <= set(run.stages)
     np.testing.assert_array_equal(run.stages["after"].state.pos,
                                   reference.stages["after"].state.pos)
+
+
+def test_gravity_ramp_reaches_the_factor_gradually(reference, small_cfg, tmp_path):
+    pert = dataclasses.replace(small_cfg.perturb, mode="ramp", ramp_time=0.004)
+    cfg = dataclasses.replace(small_cfg, perturb=pert)
+    run = Experiment(cfg, tmp_path, stages=("perturb", "relax_after"),
+                     start=reference.stages["before"].state, quiet=True).run().run
+    assert run.status == "complete"
+    res = run.progress["results"]["perturb"]
+    assert res["gravity_before"] == 10.0 and res["gravity_after"] == pytest.approx(9.0)
+    assert res["sim_time"] >= 0.004
+    # gravity per check interval of the perturb stage: the old value in the first one,
+    # then falling linearly; relax_after starts at the new value
+    g = run.diagnostics["gravity"][run.diagnostics["stage"] == 2]
+    assert len(g) >= 3 and g[0] == 10.0 and np.all(np.diff(g) < 0) and g[-1] > 9.0
+    assert run.diagnostics["gravity"][run.diagnostics["stage"] == 3][0] == pytest.approx(9.0)
+    assert run.stages["after"].state.contacts.fn_base.sum() == pytest.approx(
+        run.stages["after"].state.mass.sum() * 9.0, rel=1e-4)
