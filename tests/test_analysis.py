@@ -26,6 +26,8 @@ def test_increments_are_consistent(analysed):
     # the stress slope follows the weight of the disks above (continuum), within the
     # sampling of a 5-diameter pile
     assert r["slope_dsigma22"] == pytest.approx(r["slope_dsigma22_continuum"], rel=0.25)
+    # the method of planes carries the weight above exactly: same slope as the cells
+    assert r["slope_dsigma22_planes"] == pytest.approx(r["slope_dsigma22"], rel=0.2)
     # strain: primary, the 1/2-corrected Voronoi sum and the displacement profile agree;
     # the paper's printed formula is about -2 times the primary definition
     assert r["slope_dE22_voronoi"] == pytest.approx(r["slope_dE22"], rel=0.05)

@@ -108,3 +108,14 @@ def test_overlapping_disks_and_empty_contacts():
     f = Frame.from_arrays(0.1, [[0.05, 0.02]], [0.004], [3e-4], [], [], np.zeros((0, 2)),
                           [], [], 10.0)
     assert stress.moment_sums(f).sum() == 0.0
+
+
+def test_method_of_planes_carries_the_weight_above(reference):
+    fr = Frame.from_state(reference.stages["before"].state, 10.0)
+    y = fr.pos[:, 1]
+    planes = np.linspace(0.5, 4.0, 15) * 0.008
+    t = stress.plane_traction(fr, planes)
+    weight_above = np.array([fr.mass[y > p].sum() for p in planes]) * 10.0 / fr.width
+    # exact up to the residual forces of the rest state (unbalanced ratio < 1e-4)
+    np.testing.assert_allclose(t[:, 1], -weight_above, rtol=2e-3)
+    assert np.abs(t[:, 0]).max() < 2e-3 * weight_above.max()

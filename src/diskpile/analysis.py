@@ -119,6 +119,9 @@ def _measure(before: Frame, after: Frame, geo: _Geometry) -> tuple[dict, list]:
     fits["dE22_displacement_profile"] = {
         "slope": 2 * c2, "intercept": c1, "n": int(inner.sum()),
         "method": "quadratic least-squares fit of u_y(y) over interior disks"}
+    # the exact check of the vertical stress: method of planes at the slice centres
+    planes = stress.plane_traction(after, sl.centre) - stress.plane_traction(before, sl.centre)
+    fits["dsigma22_planes"] = _fit(sl.centre[interior] / d_max, planes[interior, 1] / unit)
     nu = fits["dsigma11"]["slope"] / fits["dsigma22"]["slope"]
     C22 = fits["C22"]["slope"]
     numbers = {"poisson_ratio": nu, "C22": C22, "C12": fits["C12"]["slope"],
@@ -131,6 +134,7 @@ def _measure(before: Frame, after: Frame, geo: _Geometry) -> tuple[dict, list]:
                      "disks": int(sl.count[s]), "interior": bool(interior[s]),
                      "dsigma11": sl.value[s, 0] / unit, "dsigma22": sl.value[s, 1] / unit,
                      "dsigma12": sl.value[s, 2] / unit,
+                     "dsigma22_planes": planes[s, 1] / unit,
                      "dE22": e_sl["delaunay"][s], "dE22_voronoi": e_sl["voronoi"][s],
                      "dE22_paper_formula": e_sl["paper"][s], "poisson_ratio": nu_s,
                      "youngs_modulus": (1 - nu_s**2) * sl.value[s, 1] / unit
@@ -212,6 +216,7 @@ def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, 
         "slope_dE22_paper_formula": fits["dE22_paper_formula"]["slope"],
         "slope_dE22_displacement_profile": fits["dE22_displacement_profile"]["slope"],
         "slope_dsigma22_continuum": cont_slope,
+        "slope_dsigma22_planes": fits["dsigma22_planes"]["slope"],
         "poisson_ratio": nu,
         "C22": C22, "C12": dem["C12"],
         "youngs_modulus": E, "youngs_modulus_si": E * stress_unit,

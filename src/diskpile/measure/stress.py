@@ -46,3 +46,31 @@ def increment(before: Frame, after: Frame, areas: np.ndarray) -> np.ndarray:
     if before.n != after.n:
         raise ValueError(f"frames differ in size: {before.n} and {after.n} disks")
     return (moment_sums(after) - moment_sums(before)) / np.asarray(areas)[:, None, None]
+
+
+def plane_traction(frame: Frame, heights) -> np.ndarray:
+    """Stress on horizontal planes by the method of planes, (H, 2) [N/m].
+
+    For a plane at height y0 the disks with centres above it are one free body: the
+    contact forces it receives from below act along the branch lines (centre to centre)
+    that cross the plane, so ``sigma_i2(y0) = -(1/W) * sum f_i`` over those contacts, f the
+    force on the upper disk (tension positive: compression gives sigma_22 < 0). At rest
+    this equals minus the weight of the disks above per unit width, exactly up to the
+    residual forces, with no cell areas involved.
+
+    Args:
+        frame: the snapshot; heights: (H,) plane heights [m] above the base (> 0).
+
+    Returns:
+        (H, 2): sigma_12 and sigma_22 on each plane [N/m].
+    """
+    y0 = np.asarray(heights, dtype=float).reshape(-1)
+    disk = ~frame.base
+    yi = frame.pos[frame.i[disk], 1]
+    yj = frame.pos[frame.j[disk], 1]
+    f = frame.force[disk]                          # on i
+    lo = np.minimum(yi, yj)[None, :]
+    hi = np.maximum(yi, yj)[None, :]
+    cross = (lo < y0[:, None]) & (hi > y0[:, None])
+    upper = np.where((yi > yj)[:, None], f, -f)     # force on the upper disk of the pair
+    return -(cross.astype(float) @ upper) / frame.width
