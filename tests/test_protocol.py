@@ -68,14 +68,14 @@ def test_sizes_follow_the_fractions_exactly(small_cfg):
 def test_release_positions_do_not_overlap():
     rng = np.random.default_rng(5)
     radii = np.full(25, 0.004)
-    pos = release_positions(radii, 0.05, 0.2, 0.024, None, None, rng)
+    pos = release_positions(radii, 0.05, 0.2, 0.024, rng)
     assert np.all(pos[:, 1] - 0.004 >= 0.05) and np.all(pos[:, 1] + 0.004 <= 0.074)
     d = pos[:, None, :] - pos[None, :, :]
     d[..., 0] -= 0.2 * np.round(d[..., 0] / 0.2)
     dist = np.hypot(d[..., 0], d[..., 1]) + np.eye(25)
     assert dist.min() >= 0.008
     with pytest.raises(config.ConfigError, match="deposition.band_dmax"):
-        release_positions(np.full(40, 0.004), 0.0, 0.2, 0.009, None, None, rng)
+        release_positions(np.full(40, 0.004), 0.0, 0.2, 0.009, rng)
 
 
 def _datasets(path):

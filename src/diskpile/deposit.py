@@ -31,19 +31,17 @@ def draw_radii(cfg: RunConfig, rng: np.random.Generator) -> np.ndarray:
 
 
 def release_positions(radii: np.ndarray, floor: float, width: float, band: float,
-                      existing: np.ndarray | None, existing_radii: np.ndarray | None,
                       rng: np.random.Generator) -> np.ndarray:
     """Random non-overlapping centres (k, 2) [m] for disks of ``radii`` (k,) [m].
 
-    The disks lie entirely in the band ``floor <= y - r``, ``y + r <= floor + band``,
-    periodic in x with period ``width``, and overlap neither each other nor ``existing``
-    disks (which normally lie below ``floor`` anyway).
+    The disks lie entirely in the band ``floor <= y - r``, ``y + r <= floor + band``
+    (``floor`` above the pile top, so they cannot touch the pile), periodic in x with
+    period ``width``, and do not overlap each other.
 
     Raises:
         ConfigError: naming ``deposition.band_dmax`` when the band is too crowded.
     """
-    placed = [] if existing is None else list(map(tuple, existing))
-    prad = [] if existing_radii is None else list(existing_radii)
+    placed, prad = [], []
     out = np.empty((len(radii), 2))
     for k, r in enumerate(radii):
         if band < 2 * r:

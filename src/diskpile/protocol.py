@@ -178,7 +178,7 @@ class Experiment:
             s = self.engine.state()
             top, t = float(np.max(s.pos[:, 1] + s.radius)), s.time
         pos = release_positions(radii, top + dep.gap_dmax * cfg.d_max, box.width,
-                                dep.band_dmax * cfg.d_max, None, None, rng)
+                                dep.band_dmax * cfg.d_max, rng)
         areal = cfg.particles.areal_density
         if self.engine is None:
             state = disks(box, pos, radii, areal)
