@@ -63,7 +63,7 @@ def main(argv=None):
     command = "python benchmarks/protocol.py " + shlex.join(sys.argv[1:])
     text = "\n".join([START, "## The paper experiment end to end (`benchmarks/protocol.py`)", "",
                       f"- command: `{command}`", f"- date: {datetime.date.today().isoformat()}",
-                      f"- machine: {machine()}", f"- config: `configs/paper.toml` (495 disks)",
+                      f"- machine: {machine()}", "- config: `configs/paper.toml` (495 disks)",
                       "", "| dt [s] | threads | status | steps | wall [s] | per stage: "
                       "simulated / wall |", "|---|---|---|---|---|---|", *rows, END])
     if args.write:
