@@ -30,6 +30,7 @@ COMMANDS = [
     ("perturb", "diskpile.cli.perturb"),
     ("analyse", "diskpile.cli.analyse"),
     ("theory", "diskpile.cli.theory"),
+    ("report", "diskpile.cli.report"),
 ]
 
 

@@ -1,0 +1,463 @@
+"""The paper's figures for one run, drawn with matplotlib (Agg, no display).
+
+Every function takes the *before* :class:`~diskpile.frame.Frame` and/or the output of
+:func:`diskpile.analysis.analyse` and returns a :class:`matplotlib.figure.Figure`;
+:func:`make_figures` draws them all and saves each as PNG (dpi 150) and PDF, atomically and
+deterministically (no dates in the PDF, fixed hash salt).
+
+Heights are in D_max, stresses in m g / l and moduli in the same unit (see
+``results["units"]``); tension is positive.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np  # noqa: E402
+from matplotlib.collections import EllipseCollection, LineCollection, PolyCollection  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from ..frame import Frame  # noqa: E402
+from ..measure.tessellation import Tessellation  # noqa: E402
+
+__all__ = ["FIGURES", "CAPTIONS", "PAPER_LINES", "make_figures", "save"]
+
+DPI = 150
+RC = {"font.size": 11, "axes.labelsize": 12, "axes.titlesize": 12, "legend.fontsize": 9,
+      "svg.hashsalt": "diskpile", "path.simplify": False}
+
+#: the paper's numbers drawn as reference lines (Fig. 2 caption un-swapped, NOTES section 6)
+PAPER_LINES = {"slope_dsigma22": -0.0664, "slope_dsigma11": -0.033, "slope_dE22": -1.31e-5,
+               "C22": 4.85e3, "C12": 2.2e3, "poisson_ratio": 0.5, "youngs_modulus": 3.6e3,
+               "strain_fluctuation_text": 0.65, "strain_fluctuation_caption": 0.74}
+
+#: figure names in order, with their captions (used by the report)
+CAPTIONS = {
+    "fig1_pile": "Fig. 1. Left: the pile before unloading, disks coloured by diameter, in "
+                 "the periodic box (dashed lines: the periodic edges x = 0 and x = W). "
+                 "Right: its tessellation: exact Voronoi cells (from the circumcentres of "
+                 "the Delaunay triangles) for the interior disks, and the Delaunay "
+                 "triangulation edges with the centres for every disk (the boundary cells at "
+                 "the base and the free surface are clipped in the analysis and are not "
+                 "drawn as polygons).",
+    "fig1b_force_chains": "Fig. 1b. Force chains before unloading: each contact a line "
+                          "between centres, width proportional to its normal force fn "
+                          "(base contacts drawn down to the base).",
+    "fig2_stress": "Fig. 2. Slice-averaged stress increments dsigma11' and dsigma22' "
+                   "against height (filled: interior slices used in the fits; open: "
+                   "excluded near the base and the top), with least-squares lines, the "
+                   "continuum (hydrostatic) dsigma22' and the paper's slopes (dashed, "
+                   "drawn through zero at the pile top; the caption's swap corrected).",
+    "fig3_strain": "Fig. 3. Slice-averaged strain increment dE22 against height: the "
+                   "Delaunay-gradient strain (primary) and the paper's printed per-disk "
+                   "formula, with fits; the paper's slope -1.31e-5 is drawn (dashed) through "
+                   "the midpoint of our fit.",
+    "fig4_stress_strain": "Fig. 4. Stress increments against strain increment per interior "
+                          "slice; the slopes are C22 (dsigma22') and C12 (dsigma11'). The "
+                          "paper's slopes (dashed) are drawn through the data centroid.",
+    "fig5_contact_angles": "Fig. 5. Probability density of contact-normal angles on "
+                           "[0, pi) before unloading (count and fn-weighted); the uniform "
+                           "density 1/pi for reference.",
+    "fig6_poisson": "Fig. 6. Poisson's ratio dsigma11/dsigma22 per slice against height, "
+                    "with the measured (fit) value and the predictions.",
+    "fig7_youngs": "Fig. 7. Young's modulus E' = (1 - nu^2) dsigma22'/dE22 per slice, "
+                   "with the measured value (fits) and the predictions.",
+    "fig8_fluctuation": "Fig. 8. Strain fluctuation <|dE22 - <dE22>|> / |<dE22>| per "
+                        "slice, with its interior mean and the paper's 65 % (text) and "
+                        "74 % (Fig. 8 caption).",
+}
+FIGURES = tuple(CAPTIONS)
+
+
+def save(fig: Figure, out_dir: Path, name: str) -> list[Path]:
+    """Save ``fig`` as out_dir/name.png (dpi 150) and .pdf, each via a temporary file."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    meta = {"png": {"Software": f"matplotlib {matplotlib.__version__}"},
+            "pdf": {"CreationDate": None, "ModDate": None,
+                    "Producer": f"matplotlib {matplotlib.__version__}"}}
+    for ext in ("png", "pdf"):
+        path = out_dir / f"{name}.{ext}"
+        tmp = out_dir / f".{name}.tmp{os.getpid()}.{ext}"
+        try:
+            with matplotlib.rc_context(RC):
+                fig.savefig(tmp, format=ext, dpi=DPI, metadata=meta[ext])
+            os.replace(tmp, path)
+        finally:
+            if tmp.exists():
+                tmp.unlink()
+        paths.append(path)
+    return paths
+
+
+def _figure(w=6.4, h=4.8) -> Figure:
+    with matplotlib.rc_context(RC):
+        return Figure(figsize=(w, h), layout="constrained")
+
+
+def _ax(fig):
+    with matplotlib.rc_context(RC):
+        return fig.add_subplot()
+
+
+def _rows(rows, key):
+    y = np.array([r["y_mean_dmax"] for r in rows], float)
+    v = np.array([r[key] for r in rows], float)
+    inner = np.array([r["interior"] for r in rows], bool)
+    return y, v, inner
+
+
+def _points(ax, y, v, inner, color, label, marker="o", swap=False):
+    """Interior slices filled, the others open; ``swap`` plots v on x."""
+    xi, yi = (v, y) if swap else (y, v)
+    ax.plot(xi[inner], yi[inner], marker, color=color, label=label, ms=6, ls="none")
+    if (~inner).any():
+        ax.plot(xi[~inner], yi[~inner], marker, color=color, mfc="none", ms=6, ls="none")
+
+
+def _hline(ax, value, label, color, ls="-"):
+    if value is not None and np.isfinite(value):
+        ax.axhline(value, color=color, ls=ls, lw=1.3, label=f"{label}: {value:.3g}")
+
+
+def _limits(ax, values, pad=0.15):
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], float)
+    if v.size:
+        lo, hi = v.min(), v.max()
+        d = (hi - lo) or abs(hi) or 1.0
+        ax.set_ylim(lo - pad * d, hi + pad * d)
+
+
+# --- Fig. 1 ---------------------------------------------------------------------------------
+
+def _circles(ax, pos, radius, width, color=None, cmap=None, norm=None):
+    x = np.mod(pos[:, 0], width)
+    offs, rr, cc = [], [], []
+    for s in (-1, 0, 1):
+        xs = x + s * width
+        m = (xs + radius > 0) & (xs - radius < width)
+        offs.append(np.stack([xs[m], pos[m, 1]], 1))
+        rr.append(radius[m])
+        cc.append(2e3 * radius[m])   # diameter in mm
+    offs, rr, cc = np.concatenate(offs), np.concatenate(rr), np.concatenate(cc)
+    col = EllipseCollection(2 * rr, 2 * rr, np.zeros_like(rr), units="xy", offsets=offs,
+                            offset_transform=ax.transData, edgecolors="k", linewidths=0.3)
+    if color is None:
+        col.set_array(cc)
+        col.set_cmap(cmap)
+        col.set_norm(norm)
+    else:
+        col.set_facecolor(color)
+    ax.add_collection(col)
+    return col
+
+
+def _box(ax, width, top):
+    ax.axvline(0, color="0.3", ls="--", lw=0.8)
+    ax.axvline(width, color="0.3", ls="--", lw=0.8)
+    ax.axhline(0, color="k", lw=1.5)
+    ax.set_xlim(0, width)
+    ax.set_ylim(0, top)
+    ax.set_aspect("equal")
+
+
+def voronoi_cells(tess: Tessellation) -> dict[int, np.ndarray]:
+    """Exact Voronoi polygons {disk: (k, 2) vertices [m], around tess.pos[disk]} of the
+    interior cells, from the circumcentres of the Delaunay triangles around each disk."""
+    v = tess.tri_vertices
+    a, b, c = v[:, 0], v[:, 1], v[:, 2]
+    d = 2 * ((a[:, 0] * (b[:, 1] - c[:, 1]) + b[:, 0] * (c[:, 1] - a[:, 1])
+              + c[:, 0] * (a[:, 1] - b[:, 1])))
+    sa, sb, sc = (a**2).sum(1), (b**2).sum(1), (c**2).sum(1)
+    ux = (sa * (b[:, 1] - c[:, 1]) + sb * (c[:, 1] - a[:, 1]) + sc * (a[:, 1] - b[:, 1])) / d
+    uy = (sa * (c[:, 0] - b[:, 0]) + sb * (a[:, 0] - c[:, 0]) + sc * (b[:, 0] - a[:, 0])) / d
+    cc = np.stack([ux, uy], 1)
+    interior = tess.interior
+    corners: dict[int, list] = {}
+    for t in range(len(tess.tri)):
+        for k in range(3):
+            i = int(tess.tri[t, k])
+            if interior[i]:
+                p = cc[t].copy()
+                p[0] -= tess.tri_shift[t, k] * tess.width
+                corners.setdefault(i, []).append(p)
+    cells = {}
+    for i in sorted(corners):
+        p = np.array(corners[i])
+        ang = np.arctan2(p[:, 1] - tess.pos[i, 1], p[:, 0] - tess.pos[i, 0])
+        cells[i] = p[np.argsort(ang)]
+    return cells
+
+
+def fig_pile(frame: Frame, tess: Tessellation | None = None) -> Figure:
+    """Fig. 1: the pile beside its tessellation."""
+    tess = tess or Tessellation.from_frame(frame)
+    w = frame.width
+    top = float(np.max(frame.pos[:, 1] + frame.radius)) * 1.03
+    fig = _figure(12, 12 * top / (2 * w) + 1.2)
+    with matplotlib.rc_context(RC):
+        ax1, ax2 = fig.subplots(1, 2)
+    d = 2 * frame.radius * 1e3
+    norm = matplotlib.colors.Normalize(d.min() - 0.05, d.max() + 0.05) if np.ptp(d) > 0 \
+        else matplotlib.colors.Normalize(d.min() - 0.5, d.max() + 0.5)
+    col = _circles(ax1, frame.pos, frame.radius, w, cmap="coolwarm", norm=norm)
+    _box(ax1, w, top)
+    ax1.set_title(f"pile before unloading (N = {frame.n})")
+    ax1.set_xlabel("x (m)")
+    ax1.set_ylabel("y (m)")
+    cb = fig.colorbar(col, ax=ax1, shrink=0.6, pad=0.01)
+    cb.set_label("diameter (mm)")
+
+    # tessellation
+    x = np.mod(tess.pos[:, 0], w)
+    shift = x - tess.pos[:, 0]
+    cells = voronoi_cells(tess)
+    polys = []
+    for i, p in cells.items():
+        for s in (-1, 0, 1):
+            polys.append(p + np.array([shift[i] + s * w, 0.0]))
+    ax2.add_collection(PolyCollection(polys, facecolors="#dde8f5", edgecolors="#1f4e8c",
+                                      linewidths=0.6, label="Voronoi cells (interior)"))
+    tv = tess.tri_vertices
+    segs = []
+    for t in range(len(tess.tri)):
+        base = tv[t] + np.array([shift[tess.tri[t, 0]], 0.0])   # vertex 0 in [0, W)
+        for s in (-1, 0, 1):
+            q = base + np.array([s * w, 0.0])
+            segs += [q[[0, 1]], q[[1, 2]], q[[2, 0]]]
+    ax2.add_collection(LineCollection(segs, colors="0.55", linewidths=0.35,
+                                      label="Delaunay edges"))
+    ax2.plot(x, tess.pos[:, 1], ".", color="k", ms=2.5, label="centres")
+    _box(ax2, w, top)
+    ax2.set_title(f"tessellation ({len(cells)} interior Voronoi cells)")
+    ax2.set_xlabel("x (m)")
+    ax2.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=3, frameon=False)
+    return fig
+
+
+def fig_force_chains(frame: Frame) -> Figure:
+    """Fig. 1b: contacts as lines, width proportional to fn."""
+    w = frame.width
+    top = float(np.max(frame.pos[:, 1] + frame.radius)) * 1.03
+    fig = _figure(7, 7 * top / w + 1.0)
+    ax = _ax(fig)
+    _circles(ax, frame.pos, frame.radius, w, color="#eeeeee")
+    x = np.mod(frame.pos[:, 0], w)
+    p0 = np.stack([x[frame.i], frame.pos[frame.i, 1]], 1)
+    br = frame.branch.copy()
+    br[frame.base] *= 0.5     # base contacts: down to the base line
+    p1 = p0 + br
+    fn = np.asarray(frame.fn, float)
+    scale = 4.0 / fn.max() if fn.size and fn.max() > 0 else 0.0
+    segs, lw = [], []
+    for s in (-1, 0, 1):
+        off = np.array([s * w, 0.0])
+        for a, b, f in zip(p0 + off, p1 + off, fn):
+            segs.append(np.stack([a, b]))
+            lw.append(max(f * scale, 0.05))
+    ax.add_collection(LineCollection(segs, linewidths=lw, colors="#b2182b", capstyle="round"))
+    _box(ax, w, top)
+    ax.set_title(f"force chains ({len(fn)} contacts; max fn = {fn.max() if fn.size else 0:.3g} N)")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    return fig
+
+
+# --- Figs. 2-8 -------------------------------------------------------------------------------
+
+def _fit_line(ax, fit, x, color, label, ls="-"):
+    if fit and np.isfinite(fit.get("slope", np.nan)):
+        xs = np.array([np.min(x), np.max(x)])
+        ax.plot(xs, fit["intercept"] + fit["slope"] * xs, ls=ls, color=color, lw=1.5,
+                label=f"{label}: slope {fit['slope']:.4g}")
+
+
+def fig_stress(results: dict, rows: list) -> Figure:
+    """Fig. 2: dsigma11' and dsigma22' against height with fits and references."""
+    fig = _figure()
+    ax = _ax(fig)
+    h = results["pile_height_dmax"]
+    fits = results["fits"]
+    y22, s22, inner = _rows(rows, "dsigma22")
+    y11, s11, _ = _rows(rows, "dsigma11")
+    _points(ax, y22, s22, inner, "C0", "dsigma22' (slices)")
+    _points(ax, y11, s11, inner, "C1", "dsigma11' (slices)", marker="s")
+    ys = np.linspace(0, h, 2)
+    _fit_line(ax, fits["dsigma22"], y22[inner], "C0", "fit dsigma22'")
+    _fit_line(ax, fits["dsigma11"], y11[inner], "C1", "fit dsigma11'")
+    ax.plot(ys, results["slope_dsigma22_continuum"] * (ys - h), ":", color="k",
+            label=f"continuum dsigma22': slope {results['slope_dsigma22_continuum']:.4g}")
+    ax.plot(ys, PAPER_LINES["slope_dsigma22"] * (ys - h), "--", color="C0", alpha=0.6,
+            label=f"paper dsigma22': slope {PAPER_LINES['slope_dsigma22']}")
+    ax.plot(ys, PAPER_LINES["slope_dsigma11"] * (ys - h), "--", color="C1", alpha=0.6,
+            label=f"paper dsigma11': slope {PAPER_LINES['slope_dsigma11']}")
+    ax.axhline(0, color="0.7", lw=0.8)
+    ax.set_xlabel("height y / D_max")
+    ax.set_ylabel("stress increment (m g / l)")
+    ax.set_title("stress increments on unloading")
+    ax.legend()
+    return fig
+
+
+def fig_strain(results: dict, rows: list) -> Figure:
+    """Fig. 3: dE22 against height (primary and the paper's formula)."""
+    fig = _figure()
+    ax = _ax(fig)
+    fits = results["fits"]
+    y, e, inner = _rows(rows, "dE22")
+    _, ep, _ = _rows(rows, "dE22_paper_formula")
+    _points(ax, y, e, inner, "C0", "dE22 (Delaunay gradient)")
+    _points(ax, y, ep, inner, "C2", "dE22 (paper's printed formula)", marker="^")
+    _fit_line(ax, fits["dE22"], y[inner], "C0", "fit")
+    _fit_line(ax, fits["dE22_paper_formula"], y[inner], "C2", "fit (paper formula)")
+    if inner.any():
+        ym = 0.5 * (y[inner].min() + y[inner].max())
+        em = fits["dE22"]["intercept"] + fits["dE22"]["slope"] * ym
+        xs = np.array([y[inner].min(), y[inner].max()])
+        ax.plot(xs, em + PAPER_LINES["slope_dE22"] * (xs - ym), "--", color="k",
+                label=f"paper: slope {PAPER_LINES['slope_dE22']:.3g}")
+    ax.axhline(0, color="0.7", lw=0.8)
+    ax.set_xlabel("height y / D_max")
+    ax.set_ylabel("strain increment dE22 (-)")
+    ax.set_title("vertical strain increment")
+    ax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
+    ax.legend()
+    return fig
+
+
+def fig_stress_strain(results: dict, rows: list) -> Figure:
+    """Fig. 4: dsigma' against dE22 with the slopes C22 and C12."""
+    fig = _figure()
+    ax = _ax(fig)
+    fits = results["fits"]
+    _, e, inner = _rows(rows, "dE22")
+    _, s22, _ = _rows(rows, "dsigma22")
+    _, s11, _ = _rows(rows, "dsigma11")
+    ei = e[inner]
+    ax.plot(ei, s22[inner], "o", color="C0", label="dsigma22' (interior slices)")
+    ax.plot(ei, s11[inner], "s", color="C1", label="dsigma11' (interior slices)")
+    if ei.size:
+        _fit_line(ax, fits["C22"], ei, "C0", "C22")
+        _fit_line(ax, fits["C12"], ei, "C1", "C12")
+        xs = np.array([ei.min(), ei.max()])
+        for key, s, c in (("C22", s22[inner], "C0"), ("C12", s11[inner], "C1")):
+            ax.plot(xs, s.mean() + PAPER_LINES[key] * (xs - ei.mean()), "--", color=c,
+                    alpha=0.6, label=f"paper {key}: {PAPER_LINES[key]:.3g}")
+    ax.set_xlabel("strain increment dE22 (-)")
+    ax.set_ylabel("stress increment (m g / l)")
+    ax.set_title("stress against strain")
+    ax.ticklabel_format(axis="x", style="sci", scilimits=(-3, 3))
+    ax.legend()
+    return fig
+
+
+def fig_contact_angles(results: dict) -> Figure:
+    """Fig. 5: contact-angle density on [0, pi)."""
+    fig = _figure()
+    ax = _ax(fig)
+    for key, label, color in (("histogram", "contacts", "C0"),
+                              ("histogram_force", "fn-weighted", "C3")):
+        hst = results["structure"].get(key)
+        if not hst:
+            continue
+        edges = np.asarray(hst["edges_rad"], float)
+        dens = np.asarray(hst["density_per_rad"], float)
+        ax.stairs(dens, edges, color=color, lw=1.6, label=f"{label} (n = {hst['n']})")
+    ax.axhline(1 / np.pi, color="k", ls="--", lw=1, label="uniform 1/pi")
+    ax.set_xlim(0, np.pi)
+    ax.set_xticks(np.linspace(0, np.pi, 7),
+                  ["0", "pi/6", "pi/3", "pi/2", "2pi/3", "5pi/6", "pi"])
+    ax.set_xlabel("contact-normal angle theta (rad)")
+    ax.set_ylabel("probability density (1/rad)")
+    ax.set_title("contact-angle distribution")
+    ax.legend()
+    return fig
+
+
+def fig_poisson(results: dict, rows: list) -> Figure:
+    """Fig. 6: Poisson's ratio per slice with the measured value and the predictions."""
+    fig = _figure()
+    ax = _ax(fig)
+    y, nu, inner = _rows(rows, "poisson_ratio")
+    _points(ax, y, nu, inner, "C0", "per slice")
+    lines = [(results["poisson_ratio"], "measured (fits)", "C0", "-"),
+             (results.get("poisson_ratio_voigt"), "Voigt", "C2", "--"),
+             (results.get("poisson_ratio_uniform_stress"), "uniform stress", "C4", "--"),
+             (results.get("poisson_ratio_frozen_network"), "frozen network", "C1", "-."),
+             (PAPER_LINES["poisson_ratio"], "paper", "k", ":")]
+    for v, label, c, ls in lines:
+        _hline(ax, v, label, c, ls)
+    _limits(ax, list(nu[inner]) + [v for v, *_ in lines])
+    ax.set_xlabel("height y / D_max")
+    ax.set_ylabel("Poisson's ratio nu = dsigma11 / dsigma22 (-)")
+    ax.set_title("Poisson's ratio")
+    ax.legend()
+    return fig
+
+
+def fig_youngs(results: dict, rows: list) -> Figure:
+    """Fig. 7: Young's modulus per slice with the measured value and the predictions."""
+    fig = _figure()
+    ax = _ax(fig)
+    y, E, inner = _rows(rows, "youngs_modulus")
+    _points(ax, y, E, inner, "C0", "per slice")
+    lines = [(results["youngs_modulus"], "measured (fits)", "C0", "-"),
+             (results.get("youngs_modulus_frozen_network"), "frozen network", "C1", "-."),
+             (results.get("youngs_modulus_voigt"), "Voigt (correct)", "C2", "--"),
+             (results.get("youngs_modulus_voigt_paper_formula"), "Voigt (paper formula)",
+              "C4", "--"),
+             (PAPER_LINES["youngs_modulus"], "paper", "k", ":")]
+    for v, label, c, ls in lines:
+        _hline(ax, v, label, c, ls)
+    _limits(ax, list(E[inner]) + [v for v, *_ in lines])
+    ax.set_xlabel("height y / D_max")
+    ax.set_ylabel("Young's modulus E' (m g / l)")
+    ax.set_title("Young's modulus")
+    ax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
+    ax.legend()
+    return fig
+
+
+def fig_fluctuation(results: dict, rows: list) -> Figure:
+    """Fig. 8: strain fluctuation per slice."""
+    fig = _figure()
+    ax = _ax(fig)
+    y, f, inner = _rows(rows, "strain_fluctuation")
+    _points(ax, y, f, inner, "C0", "per slice")
+    _hline(ax, results["strain_fluctuation"], "interior mean", "C0")
+    _hline(ax, PAPER_LINES["strain_fluctuation_text"], "paper (text)", "k", ":")
+    _hline(ax, PAPER_LINES["strain_fluctuation_caption"], "paper (Fig. 8 caption)", "0.4",
+           "--")
+    _limits(ax, list(f[np.isfinite(f)]) + [0.0, 0.74])
+    ax.set_xlabel("height y / D_max")
+    ax.set_ylabel("strain fluctuation |dE22 - <dE22>| / |<dE22>| (-)")
+    ax.set_title("strain fluctuation")
+    ax.legend()
+    return fig
+
+
+def make_figures(before: Frame, results: dict, rows: list, out_dir) -> dict[str, list[Path]]:
+    """Draw Figs. 1-8 and save each as PNG and PDF in ``out_dir``; returns
+    {name: [png, pdf]} in the order of :data:`FIGURES`."""
+    tess = Tessellation.from_frame(before)
+    makers = {"fig1_pile": lambda: fig_pile(before, tess),
+              "fig1b_force_chains": lambda: fig_force_chains(before),
+              "fig2_stress": lambda: fig_stress(results, rows),
+              "fig3_strain": lambda: fig_strain(results, rows),
+              "fig4_stress_strain": lambda: fig_stress_strain(results, rows),
+              "fig5_contact_angles": lambda: fig_contact_angles(results),
+              "fig6_poisson": lambda: fig_poisson(results, rows),
+              "fig7_youngs": lambda: fig_youngs(results, rows),
+              "fig8_fluctuation": lambda: fig_fluctuation(results, rows)}
+    out = {}
+    for name in FIGURES:
+        with matplotlib.rc_context(RC):
+            fig = makers[name]()
+        out[name] = save(fig, Path(out_dir), name)
+    return out

@@ -1,0 +1,188 @@
+"""A paper-vs-diskpile report of one run: figures, results.json, report.md, report.html.
+
+``write_report(run_path, out_dir)`` analyses the run (:func:`diskpile.analysis.analyse`),
+draws Figs. 1-8 into ``out_dir/figures/`` and writes ``results.json`` (the analysis results),
+``report.md`` (the comparison table and the paper's errata measured on this run) and
+``report.html`` (the same, with the figures embedded as base64 PNG). Every file is written
+atomically.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import math
+from pathlib import Path
+
+from ..analysis import Options, analyse
+from ..config import loads
+from ..frame import Frame
+from ..io import atomic_write_text, load_run
+from .figures import CAPTIONS, make_figures
+
+__all__ = ["PAPER", "TABLE", "write_report"]
+
+#: (label, paper's value as printed, our results key, key of our value by the paper's
+#: literal formula or None)
+TABLE = [
+    ("area fraction", "0.83", "area_fraction", None),
+    ("contacts per disk", "4.7", "contacts_per_disk", None),
+    ("Fig. 2 slope of dsigma22' per D_max", "-0.0664", "slope_dsigma22", None),
+    ("Fig. 2 slope of dsigma11' per D_max", "-0.033", "slope_dsigma11", None),
+    ("continuum slope of dsigma22'", "-0.0664 (gamma dg/g D/l)", "slope_dsigma22_continuum",
+     None),
+    ("Fig. 3 slope of dE22 per D_max", "-1.31e-5", "slope_dE22", "slope_dE22_paper_formula"),
+    ("Fig. 4 slope C22 (dsigma22' vs dE22)", "4.85e3", "C22", None),
+    ("Fig. 4 slope C12 (dsigma11' vs dE22)", "2.2e3", "C12", None),
+    ("Poisson's ratio nu", "~0.5", "poisson_ratio", None),
+    ("Young's modulus E'", "3.6e3", "youngs_modulus", None),
+    ("predicted (mean strain) E'", "9.3e3", "youngs_modulus_voigt",
+     "youngs_modulus_voigt_paper_formula"),
+    ("predicted (mean strain) nu", "0.25", "poisson_ratio_voigt",
+     "poisson_ratio_voigt_paper_formula"),
+    ("predicted / measured E'", "2.58", "ratio_voigt_to_measured",
+     "ratio_voigt_paper_formula_to_measured"),
+    ("uniform-stress nu", "-", "poisson_ratio_uniform_stress", None),
+    ("frozen-network E'", "-", "youngs_modulus_frozen_network", None),
+    ("frozen-network nu", "-", "poisson_ratio_frozen_network", None),
+    ("strain fluctuation", "0.65 (text) / 0.74 (Fig. 8)", "strain_fluctuation", None),
+]
+
+#: the paper's numbers by results key (for tests and other tools)
+PAPER = {"area_fraction": 0.83, "contacts_per_disk": 4.7, "slope_dsigma22": -0.0664,
+         "slope_dsigma11": -0.033, "slope_dE22": -1.31e-5, "C22": 4.85e3, "C12": 2.2e3,
+         "poisson_ratio": 0.5, "youngs_modulus": 3.6e3, "youngs_modulus_voigt": 9.3e3,
+         "poisson_ratio_voigt": 0.25, "ratio_voigt_to_measured": 2.58,
+         "strain_fluctuation": 0.65}
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, (int,)) and not isinstance(v, bool):
+        return str(v)
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        return str(v)
+    return "nan" if not math.isfinite(v) else f"{v:.4g}"
+
+
+def _table_rows(results: dict) -> list[list[str]]:
+    return [[label, paper, _fmt(results.get(key)),
+             _fmt(results.get(lit)) if lit else "-", key]
+            for label, paper, key, lit in TABLE]
+
+
+def _errata(results: dict, collisions) -> list[tuple[str, str]]:
+    """(title, text) of each of the paper's slips with its size on this run."""
+    r = results
+    f_strain = r["slope_dE22_paper_formula"] / r["slope_dE22"]
+    f_voigt = r["youngs_modulus_voigt"] / r["youngs_modulus_voigt_paper_formula"]
+    nu, c22 = r["poisson_ratio"], r["C22"]
+    inverted = (1 - nu**2) / c22
+    e_pairs = ", ".join(
+        f"{c.d1 * 1e3:.1f}-{'base' if c.d2 is None else f'{c.d2 * 1e3:.1f}'} mm: "
+        f"{c.e_clamped:.3f}" for c in collisions)
+    eta = collisions[0].eta_n if collisions else float("nan")
+    return [
+        ("Per-disk strain formula (NOTES 0.3, 3.2)",
+         f"The paper's printed formula (gamma/(pi a^2)) sum u n l is about +-2x the "
+         f"divergence-theorem strain. On this run slope_dE22_paper_formula / slope_dE22 = "
+         f"{f_strain:.3g}."),
+        ("Mean-strain (Voigt) moduli a factor 2 too small (NOTES 0.2, 2.2)",
+         f"The paper moves the contact point by a E n instead of the centres by 2 a E n. "
+         f"Correct Voigt E' / paper-formula E' = {f_voigt:.3g} here (expected 2); nu_V = "
+         f"{_fmt(r['poisson_ratio_voigt'])} is unaffected "
+         f"(paper formula: {_fmt(r['poisson_ratio_voigt_paper_formula'])})."),
+        ("Eq. (young) is inverted (NOTES 6.2)",
+         f"Printed: E = (1-nu^2) dE22/dsigma22; correct: (1-nu^2) dsigma22/dE22. The printed "
+         f"form gives {inverted:.4g} (a compliance, units 1/(m g / l)) on this run instead of "
+         f"E' = {_fmt(r['youngs_modulus'])}; the paper's quoted 3.6e3 follows only from the "
+         f"correct form (4.85e3 x (1 - 0.5^2) = 3.64e3)."),
+        ("Fig. 2 caption swaps the slopes (NOTES 6.1)",
+         f"sigma22' has -0.0664 and sigma11' -0.033 (nu = 0.497). Here slope_dsigma22 = "
+         f"{_fmt(r['slope_dsigma22'])}, slope_dsigma11 = {_fmt(r['slope_dsigma11'])}; read "
+         f"as in the caption they would give nu = {1 / nu:.3g} instead of {nu:.3g}."),
+        ("Restitution 0.6 is not what eta = 1 kg/s gives (NOTES 0.5, 6)",
+         f"With eta_n = {eta:.3g} kg/s the clamped normal restitution of this run's "
+         f"collisions is {e_pairs}, not the stated 0.6."),
+        ("Normalisation length (NOTES 0.4)",
+         f"The round dimensionless numbers need l = 1 cm although the text says D_max = 1. "
+         f"Units here: {r['units']['stress']}; heights in {r['units']['height']}."),
+        ("Strain fluctuation 65 % vs 74 % (NOTES 6.4)",
+         f"The text says 65 %, the Fig. 8 caption 74 %; this run: "
+         f"{100 * r['strain_fluctuation']:.3g} %."),
+    ]
+
+
+def _markdown(run_path, results, rows, errata, figs) -> str:
+    out = [f"# diskpile report: {Path(run_path).name}", "",
+           f"{results['n_disks']} disks, pile height {results['pile_height_dmax']:.3g} D_max, "
+           f"gravity {results['gravity_before']:.4g} -> {results['gravity_after']:.4g} m/s^2. "
+           f"Stresses and moduli in {results['units']['stress']}; slopes per D_max of "
+           f"height; tension positive.", "",
+           "## Paper vs diskpile", "",
+           "| quantity | paper | diskpile | diskpile, paper's literal formula | key |",
+           "|---|---|---|---|---|"]
+    out += ["| " + " | ".join(row[:4]) + f" | `{row[4]}` |" for row in rows]
+    out += ["", "## Errata of the paper, measured on this run", ""]
+    out += [f"- **{t}.** {x}" for t, x in errata]
+    out += ["", "## Figures", ""]
+    for name in figs:
+        out += [f"![{name}](figures/{name}.png)", "", CAPTIONS[name], ""]
+    return "\n".join(out) + "\n"
+
+
+def _html(run_path, results, rows, errata, figs) -> str:
+    e = html.escape
+    parts = ["<!DOCTYPE html>", "<html><head><meta charset='utf-8'>",
+             f"<title>diskpile report: {e(Path(run_path).name)}</title>",
+             "<style>body{font-family:sans-serif;max-width:1100px;margin:2em auto;}"
+             "table{border-collapse:collapse}td,th{border:1px solid #aaa;padding:3px 8px}"
+             "img{max-width:100%}figure{margin:2em 0}</style></head><body>",
+             f"<h1>diskpile report: {e(Path(run_path).name)}</h1>",
+             f"<p>{results['n_disks']} disks, pile height "
+             f"{results['pile_height_dmax']:.3g} D_max. Stresses and moduli in "
+             f"{e(results['units']['stress'])}; slopes per D_max; tension positive.</p>",
+             "<h2>Paper vs diskpile</h2><table><tr><th>quantity</th><th>paper</th>"
+             "<th>diskpile</th><th>diskpile, paper's literal formula</th><th>key</th></tr>"]
+    for row in rows:
+        parts.append("<tr>" + "".join(f"<td>{e(c)}</td>" for c in row[:4])
+                     + f"<td><code>{e(row[4])}</code></td></tr>")
+    parts.append("</table><h2>Errata of the paper, measured on this run</h2><ul>")
+    parts += [f"<li><b>{e(t)}.</b> {e(x)}</li>" for t, x in errata]
+    parts.append("</ul><h2>Figures</h2>")
+    for name, paths in figs.items():
+        data = base64.b64encode(Path(paths[0]).read_bytes()).decode("ascii")
+        parts.append(f"<figure><img alt='{e(name)}' src='data:image/png;base64,{data}'>"
+                     f"<figcaption>{e(CAPTIONS[name])}</figcaption></figure>")
+    parts.append("</body></html>")
+    return "\n".join(parts) + "\n"
+
+
+def write_report(run_path, out_dir, options: Options = Options()) -> dict[str, Path]:
+    """Analyse ``run_path`` and write the report into ``out_dir``.
+
+    Returns:
+        {"results": results.json, "markdown": report.md, "html": report.html,
+        "<figure>.png"/"<figure>.pdf": each figure}.
+    """
+    run = load_run(run_path)
+    results, rows = analyse(run, options)
+    st = run.stages["before"]
+    before = Frame.from_state(st.state, float(st.attrs["gravity"]))
+    out_dir = Path(out_dir)
+    figs = make_figures(before, results, rows, out_dir / "figures")
+    table = _table_rows(results)
+    errata = _errata(results, loads(run.config).collisions())
+    paths = {"results": atomic_write_text(out_dir / "results.json",
+                                          json.dumps(results, indent=2) + "\n"),
+             "markdown": atomic_write_text(out_dir / "report.md",
+                                           _markdown(run_path, results, table, errata, figs)),
+             "html": atomic_write_text(out_dir / "report.html",
+                                       _html(run_path, results, table, errata, figs))}
+    for name, (png, pdf) in figs.items():
+        paths[f"{name}.png"], paths[f"{name}.pdf"] = png, pdf
+    return paths
