@@ -23,7 +23,8 @@ bench: $(STAMP)
 reproduce: $(STAMP)
 	$(BIN)/diskpile run configs/paper.toml --out results/paper
 	$(BIN)/diskpile analyse results/paper/run.h5
-	@echo "results: results/paper/run.h5 (docs/file-format.md), analysis.json, slices.csv"
+	$(BIN)/diskpile report results/paper/run.h5 --out results/paper
+	@echo "report: results/paper/report.html (and report.md, results.json, figures/, slices.csv)"
 
 clean:
 	rm -rf results build *.egg-info
