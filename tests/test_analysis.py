@@ -49,6 +49,13 @@ def test_units_are_the_papers(analysed, reference):
     # stress unit m g / l with m = areal density * (1 cm)^2
     assert "0.636 N/m" in r["units"]["stress"]
     assert r["youngs_modulus_si"] == pytest.approx(r["youngs_modulus"] * 0.636, rel=1e-9)
+    si = r["si"]
+    assert si["C22_N_per_m"] == pytest.approx(r["C22"] * 0.636, rel=1e-9)
+    assert si["slope_dsigma22_N_per_m2"] == pytest.approx(r["slope_dsigma22"] * 0.636 / 0.008)
+    assert si["slope_dE22_per_m"] == pytest.approx(r["slope_dE22"] / 0.008)
+    ratios = r["ratios_prediction_to_measured"]
+    assert ratios["voigt"]["youngs_modulus"] == pytest.approx(r["ratio_voigt_to_measured"])
+    assert set(ratios) == {"frozen_network", "voigt", "voigt_paper_formula", "uniform_stress"}
 
 
 def test_cli_writes_json_and_csv(reference, tmp_path, capsys):

@@ -251,6 +251,25 @@ def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, 
                   "slopes": "dimensionless stress (or strain) per D_max of height"},
         "options": options.__dict__,
     }
+    stress_slope = stress_unit / d_max      # (m g / l) per D_max -> N/m per m
+    results["si"] = {
+        "slope_dsigma11_N_per_m2": results["slope_dsigma11"] * stress_slope,
+        "slope_dsigma22_N_per_m2": results["slope_dsigma22"] * stress_slope,
+        "slope_dsigma22_continuum_N_per_m2": cont_slope * stress_slope,
+        "slope_dE22_per_m": results["slope_dE22"] / d_max,
+        **{f"{k}_N_per_m": results[k] * stress_unit
+           for k in ("C22", "C12", "youngs_modulus", "youngs_modulus_frozen_network",
+                     "youngs_modulus_voigt", "youngs_modulus_voigt_paper_formula",
+                     "youngs_modulus_uniform_stress", "C22_frozen_network",
+                     "C12_frozen_network")},
+    }
+    results["ratios_prediction_to_measured"] = {
+        name: {"youngs_modulus": pred["E"] / E, "poisson_ratio": pred["nu"] / nu,
+               "C22": pred["M"] / C22, "C12": pred["lambda"] / dem["C12"]}
+        for name, pred in [("frozen_network", {"E": frz["youngs_modulus"],
+                                               "nu": frz["poisson_ratio"], "M": frz["C22"],
+                                               "lambda": frz["C12"]})]
+        + [(k, v.as_dict()) for k, v in th.items()]}
     return results, rows
 
 
