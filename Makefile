@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: test bench reproduce clean venv
+.PHONY: test bench reproduce reproduce-ensemble clean venv
 
 venv: $(STAMP)
 
@@ -25,6 +25,9 @@ reproduce: $(STAMP)
 	$(BIN)/diskpile analyse results/paper/run.h5
 	$(BIN)/diskpile report results/paper/run.h5 --out results/paper
 	@echo "report: results/paper/report.html (and report.md, results.json, figures/, slices.csv)"
+
+reproduce-ensemble: $(STAMP)
+	$(BIN)/diskpile reproduce configs/paper.toml --seeds 8 --dt 3.16e-6 --jobs 2 --out results/ensemble
 
 clean:
 	rm -rf results build *.egg-info

@@ -1,0 +1,69 @@
+"""Reproduce the paper over an ensemble of piles: one per seed, with mean +- std.
+
+  diskpile reproduce [CONFIG] --out DIR [--seeds 8] [--first-seed S] [--dt DT] [--jobs J]
+                     [--slice-dmax 1.5]
+
+Runs the protocol for seeds S, S+1, ..., S+N-1 (S defaults to CONFIG's seed) in DIR/seed_<s>/
+(resumable: started again, it resumes unfinished piles and reuses finished ones), writes each
+pile's report into DIR/seed_<s>/report/ and the ensemble's DIR/results.json and DIR/report.md.
+Without CONFIG it uses the built-in defaults (the paper's Table 1). Exit status 0 when every
+pile came to rest, 1 when one did not, 2 on bad input, 130 when interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """CONFIG, --out, --seeds, --first-seed, --dt, --jobs, --slice-dmax."""
+    parser.add_argument("config", nargs="?", default=None,
+                        help="TOML run configuration (default: the built-in paper's Table 1)")
+    parser.add_argument("--out", required=True, help="ensemble folder (created)")
+    parser.add_argument("--seeds", type=int, default=8, help="number of piles (default 8)")
+    parser.add_argument("--first-seed", type=int, default=None,
+                        help="first seed (default: the configuration's seed)")
+    parser.add_argument("--dt", type=float, default=None,
+                        help="time step [s] (overrides integration.dt)")
+    parser.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    parser.add_argument("--slice-dmax", type=float, default=1.5,
+                        help="slice width and fit margins in largest diameters (default 1.5)")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute ``diskpile reproduce``."""
+    from pathlib import Path
+
+    from diskpile.analysis import Options
+    from diskpile.cli.main import CLIError
+    from diskpile.config import RunConfig, load
+    from diskpile.ensemble import run_ensemble, table
+
+    if args.seeds < 1:
+        raise CLIError(f"--seeds must be >= 1, got {args.seeds}")
+    if args.jobs < 1:
+        raise CLIError(f"--jobs must be >= 1, got {args.jobs}")
+    if args.dt is not None and not args.dt > 0:
+        raise CLIError(f"--dt must be positive, got {args.dt}")
+    if not args.slice_dmax > 0:
+        raise CLIError(f"--slice-dmax must be positive, got {args.slice_dmax}")
+    cfg = RunConfig() if args.config is None else load(args.config)
+    first = cfg.seed if args.first_seed is None else args.first_seed
+    seeds = range(first, first + args.seeds)
+    out = Path(args.out)
+
+    def progress(seed, status):
+        print(f"seed {seed}: {status} ({out / f'seed_{seed}'})", flush=True)
+
+    summary = run_ensemble(cfg, out, seeds, jobs=args.jobs, dt=args.dt,
+                           options=Options(args.slice_dmax, args.slice_dmax, args.slice_dmax),
+                           progress=progress)
+    rows = [("quantity", "paper", "mean +- std (n)")] + table(summary)
+    w0, w1 = (max(len(r[i]) for r in rows) for i in range(2))
+    for q, p, m in rows:
+        print(f"  {q:<{w0}}  {p:>{w1}}  {m}")
+    print(f"wrote {out / 'report.md'} and {out / 'results.json'}; per-pile reports in "
+          f"{out}/seed_<s>/report/")
+    return 0 if all(s == "complete" for s in summary["status"].values()) else 1
