@@ -380,48 +380,47 @@ def fig_contact_angles(results: dict) -> Figure:
     return fig
 
 
-def fig_poisson(results: dict, rows: list) -> Figure:
-    """Fig. 6: Poisson's ratio per slice with the measured value and the predictions."""
+def _per_slice_with_lines(rows: list, key: str, lines: list, ylabel: str,
+                          title: str) -> Figure:
+    """A per-slice quantity against height with horizontal reference ``lines``
+    [(value, label, colour, linestyle)]."""
     fig = _figure()
     ax = _ax(fig)
-    y, nu, inner = _rows(rows, "poisson_ratio")
-    _points(ax, y, nu, inner, "C0", "per slice")
+    y, v, inner = _rows(rows, key)
+    _points(ax, y, v, inner, "C0", "per slice")
+    for value, label, c, ls in lines:
+        _hline(ax, value, label, c, ls)
+    _limits(ax, list(v[inner]) + [value for value, *_ in lines])
+    ax.set_xlabel("height y / D_max")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
+    ax.legend()
+    return fig
+
+
+def fig_poisson(results: dict, rows: list) -> Figure:
+    """Fig. 6: Poisson's ratio per slice with the measured value and the predictions."""
     lines = [(results["poisson_ratio"], "measured (fits)", "C0", "-"),
              (results.get("poisson_ratio_voigt"), "Voigt", "C2", "--"),
              (results.get("poisson_ratio_uniform_stress"), "uniform stress", "C4", "--"),
              (results.get("poisson_ratio_frozen_network"), "frozen network", "C1", "-."),
              (PAPER_LINES["poisson_ratio"], "paper", "k", ":")]
-    for v, label, c, ls in lines:
-        _hline(ax, v, label, c, ls)
-    _limits(ax, list(nu[inner]) + [v for v, *_ in lines])
-    ax.set_xlabel("height y / D_max")
-    ax.set_ylabel("Poisson's ratio nu = dsigma11 / dsigma22 (-)")
-    ax.set_title("Poisson's ratio")
-    ax.legend()
-    return fig
+    return _per_slice_with_lines(rows, "poisson_ratio", lines,
+                                 "Poisson's ratio nu = dsigma11 / dsigma22 (-)",
+                                 "Poisson's ratio")
 
 
 def fig_youngs(results: dict, rows: list) -> Figure:
     """Fig. 7: Young's modulus per slice with the measured value and the predictions."""
-    fig = _figure()
-    ax = _ax(fig)
-    y, E, inner = _rows(rows, "youngs_modulus")
-    _points(ax, y, E, inner, "C0", "per slice")
     lines = [(results["youngs_modulus"], "measured (fits)", "C0", "-"),
              (results.get("youngs_modulus_frozen_network"), "frozen network", "C1", "-."),
              (results.get("youngs_modulus_voigt"), "Voigt (correct)", "C2", "--"),
              (results.get("youngs_modulus_voigt_paper_formula"), "Voigt (paper formula)",
               "C4", "--"),
              (PAPER_LINES["youngs_modulus"], "paper", "k", ":")]
-    for v, label, c, ls in lines:
-        _hline(ax, v, label, c, ls)
-    _limits(ax, list(E[inner]) + [v for v, *_ in lines])
-    ax.set_xlabel("height y / D_max")
-    ax.set_ylabel("Young's modulus E' (m g / l)")
-    ax.set_title("Young's modulus")
-    ax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 3))
-    ax.legend()
-    return fig
+    return _per_slice_with_lines(rows, "youngs_modulus", lines,
+                                 "Young's modulus E' (m g / l)", "Young's modulus")
 
 
 def fig_fluctuation(results: dict, rows: list) -> Figure:
