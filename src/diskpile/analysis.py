@@ -242,6 +242,8 @@ def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, 
         "ratio_voigt_paper_formula_to_measured": th["voigt_paper_formula"].E / E,
         "X": X,
         "rattlers": int(struct.contacts.n_rattlers),
+        "contacts_per_disk_gap_005": next(
+            g["k"] for g in struct.as_dict()["gap"] if abs(g["gap_tol_dmax"] - 0.05) < 1e-12),
         **contact_changes(before, after, law.mu, law.mu_base),
         "structure": struct.as_dict(),
         "fits": fits,

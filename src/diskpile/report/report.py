@@ -27,7 +27,9 @@ __all__ = ["PAPER", "TABLE", "write_report"]
 #: literal formula or None)
 TABLE = [
     ("area fraction", "0.83", "area_fraction", None),
-    ("contacts per disk", "4.7", "contacts_per_disk", None),
+    ("contacts per disk (force-carrying, disk-disk)", "4.7", "contacts_per_disk", None),
+    ("contacts per disk (gaps <= 0.05 D_max, base incl.)", "4.7",
+     "contacts_per_disk_gap_005", None),
     ("Fig. 2 slope of dsigma22' per D_max", "-0.0664", "slope_dsigma22", None),
     ("Fig. 2 slope of dsigma11' per D_max", "-0.033", "slope_dsigma11", None),
     ("continuum slope of dsigma22'", "-0.0664 (gamma dg/g D/l)", "slope_dsigma22_continuum",
