@@ -31,6 +31,7 @@ COMMANDS = [
     ("analyse", "diskpile.cli.analyse"),
     ("theory", "diskpile.cli.theory"),
     ("report", "diskpile.cli.report"),
+    ("export", "diskpile.cli.export"),
     ("reproduce", "diskpile.cli.reproduce"),
 ]
 

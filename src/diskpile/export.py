@@ -1,0 +1,136 @@
+"""Export a run for other tools: legacy-VTK polydata for ParaView, CSV tables.
+
+``disks_<stage>.vtk``: one vertex per disk (unwrapped centre, z = 0) with point data
+``radius`` [m], ``mass`` [kg], ``velocity`` [m/s], ``omega`` [rad/s], and, when the run has
+both "before" and "after", the per-disk increments ``dsigma`` (Love-Weber, N/m, as a 3x3
+tensor with zero z row and column) and ``dstrain`` (Delaunay P1 strain, 3x3), plus
+``displacement`` [m]. ``contacts_<stage>.vtk``: one line per touching contact between the
+two centres (base contacts end at the base point below the disk) with cell data ``fn``,
+``ft`` [N] and ``force`` on i [N]. CSV files hold the same per-disk columns.
+"""
+
+from __future__ import annotations
+
+import csv
+import io as _io
+from pathlib import Path
+
+import numpy as np
+
+from .frame import Frame
+from .io import atomic_write_text, load_run
+from .measure import strain, stress
+from .measure.tessellation import Tessellation
+
+
+def per_disk_fields(run_path, stage: str) -> tuple[Frame, dict]:
+    """The Frame of ``stage`` and its per-disk fields (name -> (N,) / (N, 2) / (N, 2, 2))."""
+    run = load_run(run_path)
+    frame = Frame.from_run(run_path, stage)
+    st = run.stages[stage].state
+    fields = {"radius": frame.radius, "mass": frame.mass, "velocity": st.vel,
+              "omega": st.omega}
+    if {"before", "after"} <= set(run.stages):
+        b = Frame.from_run(run_path, "before")
+        a = Frame.from_run(run_path, "after")
+        tess = Tessellation.from_frame(b)
+        u = a.pos - b.pos
+        fields["displacement"] = u
+        fields["dsigma"] = stress.increment(b, a, tess.area)
+        fields["dstrain"] = strain.symmetric(strain.delaunay_gradient(tess, u))
+    return frame, fields
+
+
+def _vec3(a):
+    return np.column_stack([a, np.zeros(len(a))])
+
+
+def _tensor3(t):
+    out = np.zeros((len(t), 3, 3))
+    out[:, :2, :2] = t
+    return out
+
+
+def _lines(values) -> str:
+    return "\n".join(" ".join(f"{v:.17g}" for v in row) for row in np.atleast_2d(values))
+
+
+def _int_rows(rows) -> str:
+    return "\n".join(" ".join(map(str, r)) for r in np.asarray(rows, dtype=np.int64))
+
+
+def _data_block(fields: dict) -> list[str]:
+    out = []
+    for name, v in fields.items():
+        v = np.asarray(v, float)
+        if v.ndim == 1:
+            out += [f"SCALARS {name} double 1", "LOOKUP_TABLE default", _lines(v[:, None])]
+        elif v.ndim == 2:
+            out += [f"VECTORS {name} double", _lines(_vec3(v))]
+        else:
+            out += [f"TENSORS {name} double", _lines(_tensor3(v).reshape(-1, 3))]
+    return out
+
+
+def disks_vtk(frame: Frame, fields: dict) -> str:
+    """Legacy-VTK polydata text of the disks with their point data."""
+    n = frame.n
+    return "\n".join(["# vtk DataFile Version 3.0", "diskpile disks", "ASCII",
+                      "DATASET POLYDATA", f"POINTS {n} double", _lines(_vec3(frame.pos)),
+                      f"VERTICES {n} {2 * n}", _int_rows(np.column_stack(
+                          [np.ones(n, int), np.arange(n)])),
+                      f"POINT_DATA {n}", *_data_block(fields)]) + "\n"
+
+
+def contacts_vtk(frame: Frame) -> str:
+    """Legacy-VTK polydata text of the contacts as lines with cell data."""
+    n, c = frame.n, len(frame.i)
+    base = frame.base
+    pts = np.concatenate([frame.pos, np.column_stack([frame.pos[frame.i[base], 0],
+                                                      np.zeros(base.sum())])])
+    j = frame.j.copy()
+    j[base] = n + np.arange(base.sum())
+    lines = np.column_stack([np.full(c, 2), frame.i, j])
+    return "\n".join(["# vtk DataFile Version 3.0", "diskpile contacts", "ASCII",
+                      "DATASET POLYDATA", f"POINTS {len(pts)} double", _lines(_vec3(pts)),
+                      f"LINES {c} {3 * c}", _int_rows(lines),
+                      f"CELL_DATA {c}", *_data_block({"fn": frame.fn, "ft": frame.ft,
+                                                       "force": frame.force})]) + "\n"
+
+
+def disks_csv(frame: Frame, fields: dict) -> str:
+    """CSV text: index, x, y [m] and the per-disk fields flattened (xx, xy, yx, yy)."""
+    cols = {"index": np.arange(frame.n), "x": frame.pos[:, 0], "y": frame.pos[:, 1]}
+    for name, v in fields.items():
+        v = np.asarray(v, float)
+        if v.ndim == 1:
+            cols[name] = v
+        elif v.ndim == 2:
+            cols.update({f"{name}_x": v[:, 0], f"{name}_y": v[:, 1]})
+        else:
+            cols.update({f"{name}_{a}{b}": v[:, i, k] for i, a in enumerate("xy")
+                         for k, b in enumerate("xy")})
+    buf = _io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(cols)
+    w.writerows(zip(*cols.values()))
+    return buf.getvalue()
+
+
+def export(run_path, out, stages=("before", "after"), vtk: bool = True,
+           csv_tables: bool = False) -> list[Path]:
+    """Write the VTK and/or CSV files of the given stages into ``out``; returns the paths."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for stage in stages:
+        frame, fields = per_disk_fields(run_path, stage)
+        if vtk:
+            written.append(atomic_write_text(out / f"disks_{stage}.vtk",
+                                             disks_vtk(frame, fields)))
+            written.append(atomic_write_text(out / f"contacts_{stage}.vtk",
+                                             contacts_vtk(frame)))
+        if csv_tables:
+            written.append(atomic_write_text(out / f"disks_{stage}.csv",
+                                             disks_csv(frame, fields)))
+    return written

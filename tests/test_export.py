@@ -1,0 +1,62 @@
+"""VTK and CSV export, read back by an independent minimal legacy-VTK parser."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+
+from diskpile.cli.main import main
+from diskpile.frame import Frame
+
+
+def _read_vtk(path):
+    """Minimal legacy-VTK ASCII polydata reader: points, cells, named data arrays."""
+    tok = path.read_text().split("\n")
+    assert tok[0].startswith("# vtk DataFile") and tok[2] == "ASCII"
+    words = " ".join(tok[3:]).split()
+    out, k = {"data": {}}, 0
+    while k < len(words):
+        w = words[k]
+        if w == "POINTS":
+            n = int(words[k + 1])
+            out["points"] = np.array(words[k + 3:k + 3 + 3 * n], float).reshape(n, 3)
+            k += 3 + 3 * n
+        elif w in ("VERTICES", "LINES"):
+            n, size = int(words[k + 1]), int(words[k + 2])
+            out["cells"] = np.array(words[k + 3:k + 3 + size], int).reshape(n, -1)
+            k += 3 + size
+        elif w in ("POINT_DATA", "CELL_DATA"):
+            out["count"] = int(words[k + 1])
+            k += 2
+        elif w in ("SCALARS", "VECTORS", "TENSORS"):
+            name = words[k + 1]
+            skip = 3 if w != "SCALARS" else 6
+            width = {"SCALARS": 1, "VECTORS": 3, "TENSORS": 9}[w]
+            m = out["count"] * width
+            out["data"][name] = np.array(words[k + skip:k + skip + m], float)
+            k += skip + m
+        else:
+            k += 1
+    return out
+
+
+def test_export_vtk_and_csv(reference, tmp_path, capsys):
+    assert main(["export", str(reference.path), "--vtk", str(tmp_path), "--csv"]) == 0
+    fr = Frame.from_state(reference.stages["after"].state, 9.0)
+    disks = _read_vtk(tmp_path / "disks_after.vtk")
+    np.testing.assert_allclose(disks["points"][:, :2], fr.pos, rtol=1e-15)
+    np.testing.assert_array_equal(disks["cells"][:, 1], np.arange(fr.n))
+    np.testing.assert_allclose(disks["data"]["radius"], fr.radius, rtol=1e-15)
+    ds = disks["data"]["dsigma"].reshape(-1, 3, 3)
+    assert ds.shape == (fr.n, 3, 3) and np.all(ds[:, 2, :] == 0) and np.any(ds[:, :2, :2])
+    con = _read_vtk(tmp_path / "contacts_after.vtk")
+    assert con["cells"].shape == (len(fr.i), 3) and np.all(con["cells"][:, 0] == 2)
+    np.testing.assert_allclose(con["data"]["fn"], fr.fn, rtol=1e-15)
+    base = con["points"][con["cells"][fr.base, 2]]
+    assert np.all(base[:, 1] == 0)       # base contacts end on the base
+    rows = list(csv.DictReader(open(tmp_path / "disks_after.csv")))
+    assert len(rows) == fr.n
+    np.testing.assert_allclose([float(r["dsigma_yy"]) for r in rows], ds[:, 1, 1], rtol=1e-15)
+    assert "wrote" in capsys.readouterr().out
+    assert main(["export", str(reference.path), "--vtk", str(tmp_path), "--stage", "nope"]) == 2
