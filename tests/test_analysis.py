@@ -87,3 +87,14 @@ def test_theory_command_prints_the_prediction_table(reference, capsys):
     for label in ("measured (DEM)", "frozen network", "Voigt (correct)",
                   "Voigt (paper's formula)", "uniform stress"):
         assert label in out
+
+
+def test_plastic_response_is_flagged(reference):
+    from diskpile.analysis import Options
+
+    r, _ = analyse(reference, SMALL_PILE)
+    assert r["elastic_response"] and r["warnings"] == []
+    strict = Options(0.75, 0.75, 0.75, max_changed_fraction=-1.0)
+    r, _ = analyse(reference, strict)
+    assert not r["elastic_response"]
+    assert r["warnings"][0].startswith("response not elastic: 0 contacts opened")

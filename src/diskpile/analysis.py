@@ -38,11 +38,14 @@ class Options:
     Attributes:
         slice_dmax: slice width (the paper: 1.5).
         exclude_base_dmax, exclude_top_dmax: interior-fit margins from the base and the top.
+        max_changed_fraction: above this fraction of contacts opened, closed or sliding
+            after the perturbation the response is flagged as not elastic.
     """
 
     slice_dmax: float = 1.5
     exclude_base_dmax: float = 1.5
     exclude_top_dmax: float = 1.5
+    max_changed_fraction: float = 0.02
 
 
 def _fit(x, v):
@@ -254,6 +257,13 @@ def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, 
         "options": options.__dict__,
     }
     stress_slope = stress_unit / d_max      # (m g / l) per D_max -> N/m per m
+    changed = results["opened"] + results["closed"] + results["sliding_after"]
+    results["elastic_response"] = bool(changed <= options.max_changed_fraction
+                                       * results["contacts_before"])
+    results["warnings"] = [] if results["elastic_response"] else [
+        f"response not elastic: {results['opened']} contacts opened, {results['closed']} "
+        f"closed, {results['sliding_after']} slid (of {results['contacts_before']}); the "
+        "elastic constants are fitted to a partly plastic response"]
     results["si"] = {
         "slope_dsigma11_N_per_m2": results["slope_dsigma11"] * stress_slope,
         "slope_dsigma22_N_per_m2": results["slope_dsigma22"] * stress_slope,

@@ -59,5 +59,7 @@ def run(args: argparse.Namespace) -> int:
     for key in HEADLINE:
         v = results[key]
         print(f"  {key:<36} {v:.5g}" if isinstance(v, float) else f"  {key:<36} {v}")
+    for w in results["warnings"]:
+        print(f"warning: {w}")
     print(f"wrote {js} and {csv_path}")
     return 0
