@@ -68,14 +68,25 @@ class _Geometry:
     options: Options
 
 
+def increments(before: Frame, after: Frame, tess: Tessellation):
+    """Per-disk increments between two frames of the same disks.
+
+    Returns:
+        (u (N, 2) displacements [m], dsigma (N, 2, 2) Love-Weber stress increments [N/m]
+        with the *before* cell areas, the primary (Delaunay P1) displacement gradient
+        (N, 2, 2) [-]).
+    """
+    u = after.pos - before.pos
+    return u, stress.increment(before, after, tess.area), strain.delaunay_gradient(tess, u)
+
+
 def _measure(before: Frame, after: Frame, geo: _Geometry) -> tuple[dict, list]:
     """Increments, slice profiles, interior fits and elastic constants of one frame pair
     (the DEM's "after", or a prediction of it); returns (numbers, per-slice rows)."""
     tess, d_max, unit, options = geo.tess, geo.d_max, geo.stress_unit, geo.options
     y = before.pos[:, 1]
-    u = after.pos - before.pos
-    dsig = stress.increment(before, after, tess.area)
-    grad = {"delaunay": strain.delaunay_gradient(tess, u),
+    u, dsig, primary = increments(before, after, tess)
+    grad = {"delaunay": primary,
             "voronoi": strain.voronoi_gradient(tess, u),
             "paper": strain.paper_gradient(tess, u, before.radius, geo.gamma)}
     e22 = {k: strain.symmetric(g)[:, 1, 1] for k, g in grad.items()}

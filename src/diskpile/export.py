@@ -17,27 +17,31 @@ from pathlib import Path
 
 import numpy as np
 
-from .frame import Frame
-from .io import atomic_write_text, load_run
-from .measure import strain, stress
+from .analysis import increments
+from .frame import Frame, FrameError
+from .io import Run, atomic_write_text, load_run
+from .measure import strain
 from .measure.tessellation import Tessellation
 
 
-def per_disk_fields(run_path, stage: str) -> tuple[Frame, dict]:
-    """The Frame of ``stage`` and its per-disk fields (name -> (N,) / (N, 2) / (N, 2, 2))."""
-    run = load_run(run_path)
-    frame = Frame.from_run(run_path, stage)
+def _frame(run: Run, stage: str) -> Frame:
+    if stage not in run.stages:
+        raise FrameError(f"{run.path}: no stage {stage!r}; it has {', '.join(run.stages)}")
+    st = run.stages[stage]
+    return Frame.from_state(st.state, float(st.attrs["gravity"]))
+
+
+def per_disk_fields(run: Run, stage: str) -> tuple[Frame, dict]:
+    """The Frame of ``stage`` of a loaded run and its per-disk fields
+    (name -> (N,) / (N, 2) / (N, 2, 2))."""
+    frame = _frame(run, stage)
     st = run.stages[stage].state
     fields = {"radius": frame.radius, "mass": frame.mass, "velocity": st.vel,
               "omega": st.omega}
     if {"before", "after"} <= set(run.stages):
-        b = Frame.from_run(run_path, "before")
-        a = Frame.from_run(run_path, "after")
-        tess = Tessellation.from_frame(b)
-        u = a.pos - b.pos
-        fields["displacement"] = u
-        fields["dsigma"] = stress.increment(b, a, tess.area)
-        fields["dstrain"] = strain.symmetric(strain.delaunay_gradient(tess, u))
+        b, a = _frame(run, "before"), _frame(run, "after")
+        u, dsigma, grad = increments(b, a, Tessellation.from_frame(b))
+        fields.update(displacement=u, dsigma=dsigma, dstrain=strain.symmetric(grad))
     return frame, fields
 
 
@@ -120,11 +124,12 @@ def disks_csv(frame: Frame, fields: dict) -> str:
 def export(run_path, out, stages=("before", "after"), vtk: bool = True,
            csv_tables: bool = False) -> list[Path]:
     """Write the VTK and/or CSV files of the given stages into ``out``; returns the paths."""
+    run = load_run(run_path)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for stage in stages:
-        frame, fields = per_disk_fields(run_path, stage)
+        frame, fields = per_disk_fields(run, stage)
         if vtk:
             written.append(atomic_write_text(out / f"disks_{stage}.vtk",
                                              disks_vtk(frame, fields)))

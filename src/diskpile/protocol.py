@@ -31,7 +31,7 @@ from tqdm import tqdm
 from . import config as config_mod
 from .config import RunConfig
 from .deposit import draw_radii, release_positions
-from .engine import Diagnostics, Engine
+from .engine import Diagnostics, Engine, diagnostics
 from .errors import DiskpileError
 from .io import Run, load_run, write_run
 from .relax import rest_criteria
@@ -199,10 +199,11 @@ class Experiment:
                 if bar is None:
                     bar = self._bar(stage)
                 self.engine.step(every - self.engine.steps % every)
-                d = self.engine.diagnostics()
+                state = self.engine.state()
+                d = diagnostics(state, self.law, self.engine.gravity)
                 self._record(d)
                 self.p["wall"] = time.perf_counter() - wall0
-                getattr(self, "_check_" + stage)(d)
+                getattr(self, "_check_" + stage)(d, state)
                 self._update_bar(bar, stage, d)
                 if self.p["stage"] != stage:
                     bar.close()
@@ -224,7 +225,7 @@ class Experiment:
     def _since_release(self, d):
         return d.time - self.p["last_release"]
 
-    def _check_deposit(self, d: Diagnostics):
+    def _check_deposit(self, d: Diagnostics, state: State):
         dep = self.cfg.deposition
         since = self._since_release(d)
         settled = since >= dep.min_layer_time and (d.max_speed < dep.settle_speed
@@ -236,9 +237,9 @@ class Experiment:
         else:
             self._finish("deposit", "done", {"layers": self.n_layers})
 
-    def _check_rest(self, d: Diagnostics, stage: str):
+    def _check_rest(self, d: Diagnostics, state: State, stage: str):
         rule = self.cfg.relax
-        crit = rest_criteria(self.engine.state(), rule.rattler_contacts)
+        crit = rest_criteria(state, rule.rattler_contacts)
         if crit.satisfied(rule):
             if self.p["held_since"] is None:
                 self.p["held_since"] = d.time
@@ -250,13 +251,13 @@ class Experiment:
         if d.time - self.p["stage_t0"] > rule.max_time:
             self._finish(stage, "not_at_rest", crit.as_dict())
 
-    def _check_relax(self, d):
-        self._check_rest(d, "relax")
+    def _check_relax(self, d, state):
+        self._check_rest(d, state, "relax")
 
-    def _check_relax_after(self, d):
-        self._check_rest(d, "relax_after")
+    def _check_relax_after(self, d, state):
+        self._check_rest(d, state, "relax_after")
 
-    def _check_perturb(self, d: Diagnostics):
+    def _check_perturb(self, d: Diagnostics, state: State):
         pert = self.cfg.perturb
         g0 = self.p["g0"]
         if pert.mode == "step" or pert.ramp_time == 0.0:
