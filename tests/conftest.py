@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
+import h5py
 import numpy as np
 import pytest
 
@@ -39,6 +42,21 @@ def jittered_packing(rng, nx, ny, box_height=None, spacing=0.995, jitter=0.003,
         pos[:, 1] += lift
     radius = np.where(rng.random(len(pos)) < 0.5, R8, R8 * 0.999)
     return box, pos, radius
+
+
+def run_cli(*args, **kwargs):
+    """Run ``python -m diskpile.cli.main ARGS`` in a fresh interpreter (text output)."""
+    return subprocess.run([sys.executable, "-m", "diskpile.cli.main", *args],
+                          capture_output=True, text=True, check=False, **kwargs)
+
+
+def datasets(path) -> dict:
+    """Every dataset of an HDF5 file: name -> array."""
+    out = {}
+    with h5py.File(path, "r") as f:
+        f.visititems(lambda k, v: out.__setitem__(k, v[()]) if isinstance(v, h5py.Dataset)
+                     else None)
+    return out
 
 
 @pytest.fixture

@@ -8,11 +8,7 @@ import pytest
 from diskpile.cli.main import main
 from diskpile.config import RunConfig, dumps, loads
 
-
-def run_cli(*args):
-    """Run ``python -m diskpile.cli.main ARGS`` in a fresh interpreter."""
-    return subprocess.run([sys.executable, "-m", "diskpile.cli.main", *args],
-                          capture_output=True, text=True, check=False)
+from conftest import run_cli
 
 
 def test_show_defaults_loads_back(capsys):

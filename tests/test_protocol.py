@@ -21,7 +21,7 @@ from diskpile.io import RunFileError, load_run, write_run
 from diskpile.protocol import Experiment, RunError
 from diskpile.relax import contacts_per_disk, rest_criteria
 
-from conftest import SMALL
+from conftest import SMALL, datasets
 
 
 def test_protocol_reaches_rest_in_every_stage(reference, small_cfg):
@@ -78,17 +78,9 @@ def test_release_positions_do_not_overlap():
         release_positions(np.full(40, 0.004), 0.0, 0.2, 0.009, rng)
 
 
-def _datasets(path):
-    out = {}
-    with h5py.File(path, "r") as f:
-        f.visititems(lambda k, v: out.__setitem__(k, v[()]) if isinstance(v, h5py.Dataset)
-                     else None)
-    return out
-
-
 def test_same_seed_identical_files_different_seed_differs(reference, small_cfg, tmp_path):
     again = Experiment(small_cfg, tmp_path / "a", quiet=True).run().run
-    a, b = _datasets(reference.path), _datasets(again.path)
+    a, b = datasets(reference.path), datasets(again.path)
     assert a.keys() == b.keys()
     for k in a:
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)

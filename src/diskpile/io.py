@@ -35,6 +35,8 @@ from .state import ContactForces, Neighbors, State
 
 FORMAT = "diskpile-run"
 SCHEMA_VERSION = 1
+#: temporary files of atomic writes: ".NAME.tmp<pid>" next to NAME
+TMP_PREFIX = ".{name}.tmp"
 
 _STATE_ARRAYS = ("pos", "image", "vel", "theta", "omega", "radius", "mass", "inertia",
                  "force", "torque")
@@ -44,6 +46,10 @@ _CONTACT_ARRAYS = ("fn", "ft", "fn_base", "ft_base")
 
 class RunFileError(DiskpileError, ValueError):
     """A run file that cannot be read; the message is one line naming the file."""
+
+
+class WriteError(DiskpileError):
+    """A file that cannot be written; one line naming it (the previous version is kept)."""
 
 
 @dataclass(frozen=True)
@@ -136,44 +142,34 @@ def _write_state(group, state: State):
 def write_run(path, *, status: str, config: str, seed: int, progress: dict,
               stages: dict, diagnostics: dict, current: State | None = None,
               created: str | None = None) -> Path:
-    """Write a run file atomically (temporary file in the same folder, fsync, rename).
+    """Write a run file atomically (see :func:`atomic_write_bytes`).
+
+    The file is built in memory first, so a failing disk (full, read-only, over a size
+    limit) raises :class:`WriteError` from a plain write and never leaves HDF5 half-closed.
 
     Args:
         stages: name -> (State, attrs dict); current: the running state or None.
         diagnostics: name -> 1D array; created: ISO time of the run's start (now if None).
     """
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        with h5py.File(tmp, "w") as f:
-            f.attrs.update(format=FORMAT, schema_version=SCHEMA_VERSION, status=status,
-                           diskpile_version=__version__, git_commit=git_commit(),
-                           created=created or datetime.now(timezone.utc).isoformat(),
-                           seed=seed, config=config, progress=json.dumps(progress))
-            sg = f.create_group("stages")
-            sg.attrs["order"] = json.dumps(list(stages))
-            for name, (state, attrs) in stages.items():
-                g = sg.create_group(name)
-                g.attrs["attrs"] = json.dumps(attrs)
-                _write_state(g, state)
-            if current is not None:
-                _write_state(f.create_group("current"), current)
-            dg = f.create_group("diagnostics")
-            for name, arr in diagnostics.items():
-                _put(dg, name, np.asarray(arr))
-            f.flush()
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-        dirfd = os.open(path.parent, os.O_RDONLY)
-        try:
-            os.fsync(dirfd)
-        finally:
-            os.close(dirfd)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return path
+    with h5py.File(f"{path}.image", "w", driver="core", backing_store=False) as f:
+        f.attrs.update(format=FORMAT, schema_version=SCHEMA_VERSION, status=status,
+                       diskpile_version=__version__, git_commit=git_commit(),
+                       created=created or datetime.now(timezone.utc).isoformat(),
+                       seed=seed, config=config, progress=json.dumps(progress))
+        sg = f.create_group("stages")
+        sg.attrs["order"] = json.dumps(list(stages))
+        for name, (state, attrs) in stages.items():
+            g = sg.create_group(name)
+            g.attrs["attrs"] = json.dumps(attrs)
+            _write_state(g, state)
+        if current is not None:
+            _write_state(f.create_group("current"), current)
+        dg = f.create_group("diagnostics")
+        for name, arr in diagnostics.items():
+            _put(dg, name, np.asarray(arr))
+        f.flush()
+        image = f.id.get_file_image()
+    return atomic_write_bytes(path, image)
 
 
 def _get(group, name, path):
@@ -236,17 +232,48 @@ def load_run(path) -> Run:
                            f"{str(exc).splitlines()[0] if str(exc) else 'no detail'})") from exc
 
 
-def atomic_write_text(path, text: str) -> Path:
-    """Write ``text`` to ``path`` atomically (temporary file, fsync, rename)."""
+def atomic_write_bytes(path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically: a temporary file in the same folder, fsync,
+    rename, fsync of the folder. A kill at any moment leaves the old file or the new one.
+
+    Raises:
+        WriteError: one line naming ``path`` when the write fails (disk full, read-only,
+            file size limit); the previous file, if any, is kept.
+    """
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp = path.with_name(f"{TMP_PREFIX.format(name=path.name)}{os.getpid()}")
     try:
-        with open(tmp, "w") as fh:
-            fh.write(text)
+        with open(tmp, "wb") as fh:
+            fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
+        dirfd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(dirfd)
+        finally:
+            os.close(dirfd)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise WriteError(f"{path}: cannot write: {exc.strerror or exc}"
+                         + ("; the previous file is kept" if path.exists() else "")) from exc
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
     return path
+
+
+def atomic_write_text(path, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically, as :func:`atomic_write_bytes`."""
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def remove_stale_temporaries(path) -> list[Path]:
+    """Delete the temporary files that interrupted atomic writes of ``path`` left next to
+    it; returns them. Call it only while no other process writes ``path`` (the run
+    folder's lock)."""
+    path = Path(path)
+    stale = sorted(path.parent.glob(TMP_PREFIX.format(name=path.name) + "*"))
+    for p in stale:
+        p.unlink(missing_ok=True)
+    return stale

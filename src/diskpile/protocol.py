@@ -33,7 +33,7 @@ from .config import RunConfig
 from .deposit import draw_radii, release_positions
 from .engine import Diagnostics, Engine, diagnostics
 from .errors import DiskpileError
-from .io import Run, load_run, write_run
+from .io import Run, load_run, remove_stale_temporaries, write_run
 from .relax import rest_criteria
 from .box import Box
 from .state import State, add_disks, disks
@@ -115,6 +115,7 @@ class Experiment:
         """Run (or resume, or just read back a finished) protocol; returns the outcome."""
         self.out.mkdir(parents=True, exist_ok=True)
         with _Lock(self.out):
+            remove_stale_temporaries(self.path)
             if self.path.exists():
                 old = load_run(self.path)
                 if old.config != self.toml:

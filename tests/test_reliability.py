@@ -1,0 +1,272 @@
+"""Reliability under real faults: SIGKILL at seeded moments (deposition, relaxation,
+checkpoint writing) with bit-identical resumption, a file-size limit that makes writes
+fail (EFBIG), a read-only run folder, thread-count determinism, and the physical guards
+(not at rest, response not elastic) on the files and the command line."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import resource
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from diskpile import config
+from diskpile.io import RunFileError, load_run
+from diskpile.cli.main import main
+from diskpile.protocol import STAGES, Experiment
+
+from conftest import SMALL, datasets, run_cli
+
+#: checkpoints every 10,000 steps (27 in a run of the 60-disk pile), so kills find them
+CHECKPOINT_EVERY = 10_000
+#: seconds of wall time a child gets, at most, after its last checkpoint before the kill
+KILL_WINDOW = 0.08
+#: the run-file attributes and progress entries that hold wall-clock times
+WALL_KEYS = ("wall", "stage_wall0", "wall_time", "created")
+
+
+def without_wall(value):
+    """``value`` (JSON-like) with every wall-clock entry removed."""
+    if isinstance(value, dict):
+        return {k: without_wall(v) for k, v in value.items() if k not in WALL_KEYS}
+    return value
+
+
+def contents(path) -> tuple[dict, dict]:
+    """(datasets, attributes) of a run file, wall-clock times left out, JSON decoded."""
+    attrs = {}
+    with h5py.File(path, "r") as f:
+        f.visititems(lambda k, v: attrs.__setitem__(k, dict(v.attrs)))
+        attrs["/"] = dict(f.attrs)
+    for group in attrs.values():
+        for k, v in group.items():
+            if k in ("progress", "attrs", "order"):
+                group[k] = json.loads(v)
+    return datasets(path), without_wall(attrs)
+
+
+def assert_same_run(path, want_path):
+    """Bit-identical datasets and identical attributes (wall-clock times aside)."""
+    got, want = contents(path), contents(want_path)
+    assert got[0].keys() == want[0].keys()
+    for k in want[0]:
+        np.testing.assert_array_equal(got[0][k], want[0][k], err_msg=k)
+    assert got[1] == want[1]
+
+
+@pytest.fixture(scope="module")
+def often(small_cfg, tmp_path_factory):
+    """(config file, uninterrupted run file) of the 60-disk pile checkpointed often."""
+    cfg = dataclasses.replace(small_cfg, output=config.OutputConfig(CHECKPOINT_EVERY))
+    folder = tmp_path_factory.mktemp("often")
+    toml = folder / "often.toml"
+    toml.write_text(config.dumps(cfg))
+    run = Experiment(config.load(toml), folder / "ref", quiet=True).run().run
+    assert run.status == "complete"
+    return toml, run.path
+
+
+def spawn(toml, out, **kwargs):
+    return subprocess.Popen([sys.executable, "-m", "diskpile.cli.main", "run", str(toml),
+                             "--out", str(out), "--quiet"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, **kwargs)
+
+
+def _stamp(path: Path):
+    try:
+        st = path.stat()
+        return st.st_ino, st.st_mtime_ns
+    except FileNotFoundError:
+        return None
+
+
+def _stage(run_file: Path) -> str | None:
+    """The protocol stage of a run file's last write (None: finished)."""
+    with h5py.File(run_file, "r") as f:
+        return json.loads(f.attrs["progress"])["stage"]
+
+
+def kill_once(toml, out, target: str, mode: str, delay: float):
+    """Start ``diskpile run`` in ``out``, let it write checkpoints until one is at stage
+    ``target`` or later, then SIGKILL it: mode "step" ``delay`` s later (stepping, or in
+    the next write), mode "write" as soon as its temporary run file appears (inside a
+    checkpoint write). Mode "start" kills it ``delay`` s after its start instead
+    (imports, reading the checkpoint).
+
+    Returns:
+        (killed, the temporary file was still there after the kill); killed is False
+        when the run ended first (it must have ended well).
+    """
+    run_file = out / "run.h5"
+    order = (*STAGES, None)
+    stamp = _stamp(run_file)
+    proc = spawn(toml, out)
+    tmp = out / f".run.h5.tmp{proc.pid}"
+    deadline = time.monotonic() + 60
+    reached = mode == "start"
+    try:
+        if mode == "start":
+            time.sleep(delay)
+        while proc.poll() is None and time.monotonic() < deadline:
+            if not reached and _stamp(run_file) != stamp:
+                stamp = _stamp(run_file)
+                reached = order.index(_stage(run_file)) >= order.index(target)
+            if reached and mode == "write" and tmp.exists():
+                break
+            if reached and mode != "write":
+                time.sleep(delay if mode == "step" else 0.0)
+                break
+            time.sleep(0.0005 if reached else 0.002)
+        if proc.poll() is not None:
+            err = proc.stderr.read()
+            assert proc.returncode == 0, err
+            return False, False
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+        proc.stderr.close()
+    assert proc.returncode == -signal.SIGKILL
+    return True, tmp.exists()
+
+
+def test_sigkill_at_seeded_moments_then_resume_is_bit_identical(often, tmp_path):
+    """Kill ``diskpile run`` 22 times at seeded moments across deposition, relaxation and
+    checkpoint writes; after every kill the run file is a complete one (or absent), and
+    the resumed run ends bit for bit as the uninterrupted one, no temporary file left."""
+    toml, want = often
+    rng = np.random.default_rng(2026)
+    plan = [("deposit", "start")] * 2 + [("deposit", None)] * 7 + [("relax", None)] * 7 \
+        + [("relax_after", None)] * 6
+    kills = []   # (mode, stage of the run file after the kill, killed inside a write)
+    out = tmp_path / "chain0"
+    for target, mode in plan:
+        run_file = out / "run.h5"
+        if run_file.exists() and load_run(run_file).status == "complete":
+            assert_same_run(run_file, want)    # a chain done: go on in a fresh folder
+            out = tmp_path / f"chain{len(kills)}"
+            run_file = out / "run.h5"
+        mode = mode or str(rng.choice(["step", "write"], p=[0.6, 0.4]))
+        delay = rng.uniform(0.0, KILL_WINDOW) if mode == "step" else rng.uniform(0.2, 0.9)
+        killed, mid_write = kill_once(toml, out, target, mode, delay)
+        if killed:
+            stage = "none yet"
+            if run_file.exists():
+                run = load_run(run_file)    # a complete file: never torn
+                assert run.status in ("running", "complete")
+                stage = run.progress["stage"]
+            kills.append((mode, stage, mid_write))
+    assert main(["run", str(toml), "--out", str(out), "--quiet"]) == 0
+    assert not list(out.glob(".run.h5.tmp*"))
+    assert_same_run(out / "run.h5", want)
+    stages = [s for _, s, _ in kills]
+    assert len(kills) >= 20, kills
+    assert stages.count("deposit") >= 3, kills
+    assert sum(s in ("relax", "relax_after") for s in stages) >= 6, kills
+    assert sum(w for _, _, w in kills) >= 3, kills
+
+
+def limited_cli(max_bytes: int, *args):
+    """``diskpile ARGS`` in a fresh interpreter whose files cannot grow past ``max_bytes``
+    (RLIMIT_FSIZE, SIGXFSZ ignored: a write past the limit fails with EFBIG, as on a full
+    disk)."""
+    code = ("import resource, runpy, signal, sys; "
+            "signal.signal(signal.SIGXFSZ, signal.SIG_IGN); "
+            f"resource.setrlimit(resource.RLIMIT_FSIZE, ({max_bytes}, {max_bytes})); "
+            "runpy.run_module('diskpile.cli.main', run_name='__main__')")
+    return subprocess.run([sys.executable, "-c", code, *args], capture_output=True,
+                          text=True, check=False)
+
+
+def test_write_failure_stops_the_run_and_keeps_the_last_checkpoint(often, tmp_path):
+    toml, want = often
+    out = tmp_path / "full"
+    size = os.path.getsize(want)
+    result = limited_cli(size // 2, "run", str(toml), "--out", str(out), "--quiet")
+    assert result.returncode == 2
+    assert result.stderr.splitlines() == [
+        f"diskpile: error: {out / 'run.h5'}: cannot write: File too large; the previous "
+        "file is kept"]
+    assert not list(out.glob(".run.h5.tmp*"))
+    last = load_run(out / "run.h5")
+    assert last.status == "running" and os.path.getsize(out / "run.h5") <= size // 2
+    assert main(["run", str(toml), "--out", str(out), "--quiet"]) == 0
+    assert_same_run(out / "run.h5", want)
+
+
+@pytest.fixture
+def tmpfs(tmp_path):
+    """A mount point for small tmpfs file systems; ``mount(options)`` (re)mounts it.
+    Skips where mounting is not allowed."""
+    point = tmp_path / "fs"
+    point.mkdir()
+    mounted = []
+
+    def mount(options: str):
+        cmd = ["mount", "-o", f"remount,{options}", str(point)] if mounted else \
+            ["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(point)]
+        done = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        if done.returncode != 0:
+            pytest.skip(f"cannot mount a tmpfs: {done.stderr.strip() or done.returncode}")
+        mounted.append(options)
+
+    yield point, mount
+    if mounted:
+        subprocess.run(["umount", str(point)], check=True)
+
+
+def test_full_then_read_only_disk_keep_the_checkpoint(often, tmpfs):
+    """A real small file system: full (ENOSPC), then read-only (EROFS), then with room
+    again the run resumes from its last checkpoint to the uninterrupted result."""
+    toml, want = often
+    point, mount = tmpfs
+    mount("size=128k")
+    out = point / "run"
+    result = run_cli("run", str(toml), "--out", str(out), "--quiet")
+    assert result.returncode == 2
+    assert result.stderr.splitlines() == [
+        f"diskpile: error: {out / 'run.h5'}: cannot write: No space left on device; the "
+        "previous file is kept"]
+    assert load_run(out / "run.h5").status == "running"
+    mount("ro")
+    result = run_cli("run", str(toml), "--out", str(out), "--quiet")
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert len(result.stderr.splitlines()) == 1 and "Read-only file system" in result.stderr
+    mount("rw,size=1m")
+    assert main(["run", str(toml), "--out", str(out), "--quiet"]) == 0
+    assert_same_run(out / "run.h5", want)
+
+
+def test_analysis_write_failure_keeps_the_previous_files(reference, tmp_path):
+    old = {name: f"previous {name}\n" for name in ("analysis.json", "slices.csv")}
+    for name, text in old.items():
+        (tmp_path / name).write_text(text)
+    result = limited_cli(2000, "analyse", str(reference.path), "--out", str(tmp_path),
+                         "--slice-dmax", "0.75")
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert result.stderr.splitlines() == [
+        f"diskpile: error: {tmp_path / 'analysis.json'}: cannot write: File too large; the "
+        "previous file is kept"]
+    assert {name: (tmp_path / name).read_text() for name in old} == old
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(old)
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
+def test_read_only_folder_is_refused_in_one_line(small_cfg, tmp_path, capsys):
+    out = tmp_path / "ro"
+    out.mkdir()
+    out.chmod(0o555)
+    try:
+        assert main(["run", str(SMALL), "--out", str(out), "--quiet"]) == 2
+    finally:
+        out.chmod(0o755)
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and "Permission denied" in err[0] and str(out) in err[0]
