@@ -55,11 +55,18 @@ def seed_folder(out, seed: int) -> Path:
 
 
 def _pile(cfg: RunConfig, folder: Path, options: Options, quiet: bool,
-          report: bool) -> tuple[str, dict]:
-    """Run (or reuse) one pile, analyse it, write its report; returns (status, results)."""
-    from .protocol import Experiment
+          report: bool, lammps: dict | None = None) -> tuple[str, dict]:
+    """Run (or reuse) one pile, analyse it, write its report; returns (status, results).
+    ``lammps``: keyword arguments of :class:`diskpile.lammps.LammpsExperiment` to run it on
+    LAMMPS, None for the native engine."""
+    if lammps is None:
+        from .protocol import Experiment
 
-    outcome = Experiment(cfg, folder, quiet=quiet).run()
+        outcome = Experiment(cfg, folder, quiet=quiet).run()
+    else:
+        from .lammps import LammpsExperiment
+
+        outcome = LammpsExperiment(cfg, folder, quiet=quiet, **lammps).run()
     results, _ = analyse(outcome.run, options)
     if report:
         rep = folder / "report"
@@ -141,7 +148,7 @@ def _markdown(summary: dict, rows) -> str:
 
 def run_ensemble(cfg: RunConfig, out, seeds, jobs: int = 1, dt: float | None = None,
                  options: Options = Options(), quiet: bool = True, report: bool = True,
-                 progress=None) -> dict:
+                 progress=None, lammps: dict | None = None) -> dict:
     """Run, analyse and summarise one pile per seed.
 
     Args:
@@ -154,6 +161,8 @@ def run_ensemble(cfg: RunConfig, out, seeds, jobs: int = 1, dt: float | None = N
         quiet: no progress bars (worker processes are always quiet).
         report: also write each pile's report into ``out/seed_<s>/report/``.
         progress: called as ``progress(seed, status)`` when a pile is done.
+        lammps: run the piles on LAMMPS with these keyword arguments of
+            :class:`diskpile.lammps.LammpsExperiment` (``np_``, ``command``); None: native.
 
     Returns:
         The contents of ``out/results.json``: {key: {"mean", "std", "n"}} of every numeric
@@ -175,13 +184,13 @@ def run_ensemble(cfg: RunConfig, out, seeds, jobs: int = 1, dt: float | None = N
     done: dict[int, tuple[str, dict]] = {}
     if jobs == 1 or len(seeds) == 1:
         for s, (c, folder) in tasks.items():
-            done[s] = _pile(c, folder, options, quiet, report)
+            done[s] = _pile(c, folder, options, quiet, report, lammps)
             if progress:
                 progress(s, done[s][0])
     else:
         ctx = multiprocessing.get_context("spawn")
         with cf.ProcessPoolExecutor(max_workers=min(jobs, len(seeds)), mp_context=ctx) as pool:
-            futures = {pool.submit(_pile, c, folder, options, True, report): s
+            futures = {pool.submit(_pile, c, folder, options, True, report, lammps): s
                        for s, (c, folder) in tasks.items()}
             try:
                 for fut in cf.as_completed(futures):

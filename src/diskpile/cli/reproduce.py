@@ -1,7 +1,7 @@
 """Reproduce the paper over an ensemble of piles: one per seed, with mean +- std.
 
   diskpile reproduce [CONFIG] --out DIR [--seeds 8] [--first-seed S] [--dt DT] [--jobs J]
-                     [--slice-dmax 1.5]
+                     [--slice-dmax 1.5] [--backend lammps [--np N]]
 
 Runs the protocol for seeds S, S+1, ..., S+N-1 (S defaults to CONFIG's seed) in DIR/seed_<s>/
 (resumable: started again, it resumes unfinished piles and reuses finished ones), writes each
@@ -14,11 +14,13 @@ from __future__ import annotations
 
 import argparse
 
+from diskpile.cli.run import add_backend, backend_options
+
 __all__ = ["add_arguments", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """CONFIG, --out, --seeds, --first-seed, --dt, --jobs, --slice-dmax."""
+    """CONFIG, --out, --seeds, --first-seed, --dt, --jobs, --slice-dmax, the backend."""
     parser.add_argument("config", nargs="?", default=None,
                         help="TOML run configuration (default: the built-in paper's Table 1)")
     parser.add_argument("--out", required=True, help="ensemble folder (created)")
@@ -30,6 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
     parser.add_argument("--slice-dmax", type=float, default=1.5,
                         help="slice width and fit margins in largest diameters (default 1.5)")
+    add_backend(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -59,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
 
     summary = run_ensemble(cfg, out, seeds, jobs=args.jobs, dt=args.dt,
                            options=Options(args.slice_dmax, args.slice_dmax, args.slice_dmax),
-                           progress=progress)
+                           progress=progress, lammps=backend_options(args))
     rows = [("quantity", "paper", "mean +- std (n)")] + table(summary)
     w0, w1 = (max(len(r[i]) for r in rows) for i in range(2))
     for q, p, m in rows:

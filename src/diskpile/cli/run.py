@@ -1,11 +1,14 @@
 """Run the paper's whole protocol: deposit, relax, change gravity, relax again.
 
-  diskpile run CONFIG --out DIR [--quiet] [--threads N]
+  diskpile run CONFIG --out DIR [--quiet] [--threads N] [--backend lammps [--np N]]
 
 Writes DIR/run.h5 (checkpointed every output.checkpoint_every steps). Started again with
 the same CONFIG and DIR, it resumes an interrupted run from its last checkpoint; a
 finished run is only summarised. Exit status 0 at rest, 1 when a relaxation ends
 "not at rest", 2 on bad input, 130 when interrupted (resume by running it again).
+With --backend lammps the protocol runs on LAMMPS (``mpirun -np N lmp``, or
+--lammps-command) in DIR/lammps/ and is stored in the same DIR/run.h5 (docs/lammps.md);
+an interrupted LAMMPS run starts again from the beginning.
 """
 
 from __future__ import annotations
@@ -16,13 +19,37 @@ import dataclasses
 from diskpile.config import RunConfig, load
 from diskpile.io import Run
 
-__all__ = ["add_arguments", "execute", "run", "with_threads"]
+__all__ = ["add_arguments", "add_backend", "backend_options", "execute", "run",
+           "with_threads"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """CONFIG, --out, and the shared options."""
+    """CONFIG, --out, the shared options and the backend."""
     parser.add_argument("config", help="TOML run configuration")
     add_common(parser)
+    add_backend(parser)
+
+
+def add_backend(parser: argparse.ArgumentParser) -> None:
+    """--backend, --np, --lammps-command."""
+    parser.add_argument("--backend", choices=("native", "lammps"), default="native",
+                        help="engine: the numba engine (default) or LAMMPS")
+    parser.add_argument("--np", type=int, default=1,
+                        help="MPI ranks of the LAMMPS backend (default 1)")
+    parser.add_argument("--lammps-command", default=None,
+                        help="LAMMPS launcher, e.g. 'srun lmp' or 'mpirun -np {np} lmp' "
+                             "(default: mpirun -np N lmp of this environment)")
+
+
+def backend_options(args: argparse.Namespace) -> dict | None:
+    """Keyword arguments of :class:`diskpile.lammps.LammpsExperiment` (None: native)."""
+    from diskpile.cli.main import CLIError
+
+    if args.np < 1:
+        raise CLIError(f"--np must be >= 1, got {args.np}")
+    if args.backend == "native":
+        return None
+    return {"np_": args.np, "command": args.lammps_command}
 
 
 def add_common(parser: argparse.ArgumentParser) -> None:
@@ -56,6 +83,11 @@ def run(args: argparse.Namespace) -> int:
     from diskpile.protocol import Experiment
 
     cfg = with_threads(load(args.config), args.threads)
+    lammps = backend_options(args)
+    if lammps is not None:
+        from diskpile.lammps import LammpsExperiment
+
+        return execute(LammpsExperiment(cfg, args.out, quiet=args.quiet, **lammps))
     return execute(Experiment(cfg, args.out, quiet=args.quiet))
 
 

@@ -1,0 +1,243 @@
+"""Run the protocol on LAMMPS and store it as a diskpile run file.
+
+``LammpsExperiment(cfg, out).run()`` writes the data files and the deck into
+``out/lammps/``, runs ``mpirun -np N lmp -in in.diskpile`` there, follows the ``@`` lines
+the deck prints (one per check: a tqdm bar per stage and the diagnostics), converts the
+stage dumps into States and writes ``out/run.h5`` with the stages, attributes and
+diagnostics the native :class:`diskpile.protocol.Experiment` writes, so ``diskpile
+analyse``, ``theory``, ``report`` and ``export`` read it unchanged. A finished run in the
+folder is reused; an interrupted one is run again from the start (LAMMPS writes no
+checkpoints here).
+"""
+
+from __future__ import annotations
+
+import collections
+import os
+import shlex
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from .. import config as config_mod
+from ..config import RunConfig
+from ..errors import DiskpileError
+from ..io import load_run, write_run
+from ..protocol import RUN_FILE, STAGES, STORED, Outcome, RunError, _Lock
+from ..relax import rest_criteria
+from ..state import State
+from .deck import DECK, LOG, Deck
+from .dump import to_state
+
+INSTALL_HINT = 'pip install "diskpile[lammps]"'
+#: the columns of a check line "@ stage step time layer kinetic max_speed unbalanced
+#: contacts base_contacts gravity potential"
+CHECK_FIELDS = ("step", "time", "layer", "kinetic", "max_speed", "unbalanced", "contacts",
+                "base_contacts", "gravity", "potential")
+
+
+class LammpsError(DiskpileError, RuntimeError):
+    """LAMMPS is missing or failed (one line naming the run folder and its log)."""
+
+
+def command_line(np_: int = 1, command: str | None = None) -> list[str]:
+    """The LAMMPS launcher as an argument list (the deck's arguments are appended).
+
+    Args:
+        np_: MPI ranks, >= 1.
+        command: a launcher such as ``"srun lmp"`` or ``"mpirun -np {np} lmp -sf omp"``
+            (``{np}`` is replaced); default: ``mpirun -np N lmp`` from this Python's
+            environment (``pip install "diskpile[lammps]"``), else from PATH.
+
+    Raises:
+        LammpsError: the launcher is not found.
+    """
+    if np_ < 1:
+        raise ValueError(f"the number of MPI ranks must be >= 1, got {np_}")
+    if command is None:
+        here = Path(sys.executable).parent
+        found = [str(here / p) if (here / p).exists() else shutil.which(p)
+                 for p in ("mpirun", "lmp")]
+        if None in found:
+            raise LammpsError(f"LAMMPS not found (no {'mpirun' if found[0] is None else 'lmp'}"
+                              f" beside {sys.executable} or on PATH): {INSTALL_HINT}")
+        return [found[0], "-np", str(np_), found[1]]
+    parts = shlex.split(command.replace("{np}", str(np_)))
+    if not parts or shutil.which(parts[0]) is None:
+        raise LammpsError(f"LAMMPS launcher {command!r} not found: {INSTALL_HINT}")
+    return parts
+
+
+def _log_tail(folder: Path, screen: collections.deque) -> str:
+    """The ERROR lines of log.lammps, else its (or the screen's) last lines, as one line."""
+    log = folder / LOG
+    lines = log.read_text(errors="replace").splitlines() if log.exists() else []
+    errors = [ln for ln in lines if "ERROR" in ln]
+    tail = errors[-2:] or [ln for ln in (lines or list(screen)) if ln.strip()][-3:]
+    return " | ".join(ln.strip() for ln in tail) or "no output"
+
+
+class LammpsExperiment:
+    """The protocol of :class:`diskpile.protocol.Experiment` run by LAMMPS.
+
+    Args:
+        cfg: the run configuration.
+        out: run folder (created); the run file is ``out/run.h5``, LAMMPS's files go to
+            ``out/lammps/``.
+        stages: consecutive stages of :data:`diskpile.protocol.STAGES`.
+        start: the State to start from when deposition is skipped (its tangential springs
+            are not carried over: LAMMPS cannot load contact history).
+        np_: MPI ranks; command: the launcher (see :func:`command_line`).
+        quiet: no progress bars.
+    """
+
+    def __init__(self, cfg: RunConfig, out, stages=STAGES, start: State | None = None,
+                 np_: int = 1, command: str | None = None, quiet: bool = False):
+        self.cfg = cfg
+        self.out = Path(out)
+        self.stages = tuple(stages)
+        if self.stages != STAGES[STAGES.index(self.stages[0]):][:len(self.stages)]:
+            raise ValueError(f"stages must be consecutive in {STAGES}, got {self.stages}")
+        if self.stages[0] != "deposit" and start is None:
+            raise ValueError("a start state is needed when deposition is skipped")
+        self.start = start
+        self.np = int(np_)
+        self.command = command
+        self.quiet = quiet
+        self.toml = config_mod.dumps(cfg)
+        self.folder = self.out / "lammps"
+
+    @property
+    def path(self) -> Path:
+        """The run file."""
+        return self.out / RUN_FILE
+
+    def run(self) -> Outcome:
+        """Run the protocol on LAMMPS (or read back a finished run); returns the outcome.
+
+        Raises:
+            LammpsError: LAMMPS missing, or it failed (naming the folder and its log).
+            RunError: the folder holds another run.
+        """
+        cmd = command_line(self.np, self.command)
+        self.out.mkdir(parents=True, exist_ok=True)
+        with _Lock(self.out):
+            if self.path.exists():
+                old = load_run(self.path)
+                if old.config != self.toml or old.progress.get("backend") != "lammps":
+                    raise RunError(f"{self.out}: holds a run of a different configuration "
+                                   "or engine; use another --out folder")
+                if old.status != "running":
+                    return Outcome(self.path, old)
+            deck = Deck(self.cfg, self.folder, self.stages, self.start)
+            deck.write()
+            marks, diag = self._execute(cmd + ["-in", DECK, "-log", LOG, "-nonbuf"], deck)
+            self._store(cmd, marks, diag, deck)
+            return Outcome(self.path, load_run(self.path))
+
+    # -- running ------------------------------------------------------------------------
+    def _execute(self, cmd: list[str], deck: Deck):
+        """Run LAMMPS, following its ``@`` lines; returns (stage marks, diagnostics)."""
+        marks: dict[str, dict] = {}
+        diag = {k: [] for k in CHECK_FIELDS + ("stage",)}
+        screen: collections.deque = collections.deque(maxlen=20)
+        bar, wall0, ended = None, time.perf_counter(), False
+        try:
+            proc = subprocess.Popen(cmd, cwd=self.folder, stdout=subprocess.PIPE,
+                                    stderr=subprocess.STDOUT, text=True, bufsize=1,
+                                    start_new_session=True)
+        except OSError as exc:
+            raise LammpsError(f"{self.folder}: cannot start LAMMPS ({cmd[0]}: "
+                              f"{exc.strerror}): {INSTALL_HINT}") from None
+        try:
+            for line in proc.stdout:
+                screen.append(line.rstrip())
+                word = line.split()
+                if not word or not word[0].startswith("@"):
+                    continue
+                if word[0] == "@" and len(word) == 2 + len(CHECK_FIELDS):
+                    stage = word[1]
+                    if bar is None:
+                        bar = tqdm(total=deck.n_layers if stage == "deposit" else None,
+                                   desc=f"{stage:>11}", disable=self.quiet,
+                                   unit="layer" if stage == "deposit" else "check",
+                                   dynamic_ncols=True)
+                    values = [float(v) for v in word[2:]]
+                    for k, v in zip(CHECK_FIELDS, values):
+                        diag[k].append(v)
+                    diag["stage"].append(STAGES.index(stage))
+                    d = dict(zip(CHECK_FIELDS, values))
+                    bar.update(int(d["layer"]) - bar.n if stage == "deposit" else 1)
+                    bar.set_postfix_str(f"t={d['time']:.4f} s, unbalanced "
+                                        f"{d['unbalanced']:.2e}, KE {d['kinetic']:.2e} J",
+                                        refresh=False)
+                elif word[0] == "@stage":
+                    _, stage, status, step, t, g = word
+                    marks[stage] = {"status": status, "step": int(step), "time": float(t),
+                                    "gravity": float(g), "wall": time.perf_counter() - wall0}
+                    if bar is not None:
+                        bar.close()
+                        bar = None
+                elif word[0] == "@end":
+                    ended = True
+            rc = proc.wait()
+        except BaseException:
+            os.killpg(proc.pid, signal.SIGTERM)
+            proc.wait()
+            raise
+        finally:
+            if bar is not None:
+                bar.close()
+        if rc != 0 or not ended:
+            raise LammpsError(f"LAMMPS failed in {self.folder} (exit status {rc}): "
+                              f"{_log_tail(self.folder, screen)}")
+        return marks, diag
+
+    # -- the run file -------------------------------------------------------------------
+    def _store(self, cmd: list[str], marks: dict, diag: dict, deck: Deck):
+        cfg = self.cfg
+        law = cfg.contact_law()
+        t0 = 0.0 if self.start is None else self.start.time
+        s0 = 0 if self.start is None else self.start.step
+        prev = {"step": 0, "time": 0.0, "wall": 0.0, "gravity": deck.g0}
+        results, stored = {}, {}
+        for stage in self.stages:
+            if stage not in marks:
+                break
+            m = marks[stage]
+            attrs = {"status": m["status"], "steps": m["step"] - prev["step"],
+                     "sim_time": m["time"] - prev["time"], "wall_time": m["wall"] - prev["wall"],
+                     "gravity": m["gravity"], "backend": "lammps"}
+            if stage in STORED:
+                name = STORED[stage]
+                state = to_state(self.folder / f"stage_{name}.atoms",
+                                 self.folder / f"stage_{name}.contacts", cfg.box_width, law,
+                                 cfg.skin, t0 + m["time"], s0 + m["step"])
+                attrs["n_disks"] = state.n
+                if stage == "deposit":
+                    attrs["layers"] = deck.n_layers
+                else:
+                    attrs.update(rest_criteria(state, cfg.relax.rattler_contacts).as_dict())
+                stored[name] = (state, attrs)
+            else:
+                attrs.update(n_disks=stored[next(reversed(stored))][0].n if stored
+                             else self.start.n, gravity_before=prev["gravity"],
+                             gravity_after=m["gravity"])
+            results[stage] = attrs
+            prev = m
+        not_at_rest = any(r["status"] == "not_at_rest" for r in results.values())
+        progress = {"stage": None, "backend": "lammps", "np": self.np,
+                    "command": shlex.join(cmd), "g": prev["gravity"], "results": results}
+        arrays = {k: np.asarray(v, dtype=np.int64 if k in ("step", "stage") else float)
+                  for k, v in diag.items()}
+        arrays["step"] = arrays["step"] + s0
+        arrays["time"] = arrays["time"] + t0
+        write_run(self.path, status="not_at_rest" if not_at_rest else "complete",
+                  config=self.toml, seed=cfg.seed, progress=progress, stages=stored,
+                  diagnostics=arrays)
