@@ -24,16 +24,13 @@ def _kernel_forces(st, law, xi_pairs, xi_base, gravity, dt, parallel):
     fn, ft = np.zeros(len(pairs)), np.zeros(len(pairs))
     xb, fnb, ftb = xi_base.copy(), np.zeros(st.n), np.zeros(st.n)
     vel, omega = st.vel.copy(), st.omega.copy()   # the kernel kicks them by dt/2
-    row = np.searchsorted(pairs[:, 0], np.arange(st.n + 1))
     # parallel: three chunks, so that cross-chunk pairs are exercised
-    bounds, cross_start, cross = kernel.chunks(pairs, row, 3 if parallel else 1)
-    assert len(cross) > 0 or not parallel
-    bad = kernel.compute_forces(st.pos, vel, omega, st.radius, st.mass, 1 / st.mass,
-                                1 / st.inertia, out[0], out[1], pairs, row, shift, xi, fn, ft,
-                                xb, fnb, ftb, st.box.width, height, np.asarray(gravity, float),
-                                law.as_array(), dt, bounds, cross_start, cross,
-                                np.zeros(len(pairs)), np.zeros(len(pairs)),
-                                np.zeros(len(pairs), np.int8), parallel)
+    nchunk = 3 if parallel else 1
+    assert len(kernel.index(pairs, shift, 1.0, 0.0, st.n, nchunk).cross) > 0 or not parallel
+    bad = kernel.compute_forces(st.pos, vel, omega, st.radius, st.mass, st.inertia, out[0],
+                                out[1], pairs, shift, xi, fn, ft, xb, fnb, ftb, st.box.width,
+                                height, np.asarray(gravity, float), law.as_array(), dt,
+                                nchunk)
     assert bad == -1
     np.testing.assert_allclose(vel, st.vel + 0.5 * dt * out[0] / st.mass[:, None], rtol=1e-14)
     keys = [tuple(p) for p in pairs.tolist()]
@@ -137,22 +134,19 @@ def test_chunked_forces_are_bit_identical_to_serial(rng, nchunk):
     summation order, so the same bits."""
     st = random_state(rng, 12, 8, periodic_y=False)
     pairs, shift = neighbors.build(st.pos, st.radius, st.box.width, 0.0, 0.0008)
-    row = np.searchsorted(pairs[:, 0], np.arange(st.n + 1))
     xi0 = rng.normal(0, 2e-6, len(pairs))
     out = []
-    for k, par in ((1, False), (nchunk, True)):
-        bounds, cs, cross = kernel.chunks(pairs, row, k)
+    for k in (1, nchunk):
+        bounds = kernel.index(pairs, shift, st.box.width, 0.0, st.n, k).bounds
         assert bounds[0] == 0 and bounds[-1] == st.n and np.all(np.diff(bounds) >= 0)
         arrays = [st.vel.copy(), st.omega.copy(), np.zeros((st.n, 2)), np.zeros(st.n),
                   xi0.copy(), np.zeros(len(pairs)), np.zeros(len(pairs)),
                   np.zeros(st.n), np.zeros(st.n), np.zeros(st.n)]
         vel, omega, f, tq, xi, fn, ft, xb, fnb, ftb = arrays
-        assert kernel.compute_forces(st.pos, vel, omega, st.radius, st.mass, 1 / st.mass,
-                                     1 / st.inertia, f, tq, pairs, row, shift, xi, fn, ft,
-                                     xb, fnb, ftb, st.box.width, 0.0, np.array([0.0, -10.0]),
-                                     ContactLaw().as_array(), 3.16e-7, bounds, cs, cross,
-                                     np.zeros(len(pairs)), np.zeros(len(pairs)),
-                                     np.zeros(len(pairs), np.int8), par) == -1
+        assert kernel.compute_forces(st.pos, vel, omega, st.radius, st.mass, st.inertia, f,
+                                     tq, pairs, shift, xi, fn, ft, xb, fnb, ftb,
+                                     st.box.width, 0.0, np.array([0.0, -10.0]),
+                                     ContactLaw().as_array(), 3.16e-7, k) == -1
         out.append(arrays)
     for a, b in zip(*out):
         np.testing.assert_array_equal(a, b)

@@ -95,11 +95,20 @@ class Engine:
         self._time = float(state.time)
         self._step = int(state.step)
         self._pending = False
-        for name in ("pos", "image", "vel", "theta", "omega", "radius", "mass", "inertia",
-                     "force", "torque"):
+        for name in ("image", "theta", "mass", "inertia"):
             setattr(self, "_" + name, np.array(getattr(state, name), copy=True))
-        self._inv_mass = 1.0 / self._mass
-        self._inv_inertia = 1.0 / self._inertia
+        self._radius = np.array(state.radius, copy=True)
+        # the packed records the kernels run on, and named views of their columns
+        self._D = kernel.pack_disks(state.pos, state.vel, state.omega, state.radius,
+                                    1.0 / self._mass, 1.0 / self._inertia)
+        self._A = np.zeros((state.n, kernel.FORCE_FIELDS))
+        self._pos = self._D[:, kernel.X:kernel.Y + 1]
+        self._vel = self._D[:, kernel.VX:kernel.VY + 1]
+        self._omega = self._D[:, kernel.W]
+        self._force = self._A[:, kernel.FX:kernel.FY + 1]
+        self._torque = self._A[:, kernel.TQ]
+        self._force[:] = state.force
+        self._torque[:] = state.torque
         nb = state.neighbors
         if nb is None or len(nb.ref_pos) != state.n:
             self.skin = float(0.2 * state.radius.max() if skin is None
@@ -139,28 +148,24 @@ class Engine:
         self._index()
 
     def _index(self):
-        n = len(self._radius)
-        self._row = np.searchsorted(self._pairs[:, 0], np.arange(n + 1))
-        self._bounds, self._cross_start, self._cross = kernel.chunks(
-            self._pairs, self._row, self._nchunk())
-        npairs = len(self._pairs)
-        self._pfx, self._pfy = np.zeros(npairs), np.zeros(npairs)
-        self._touch = np.zeros(npairs, np.int8)
+        self._idx = kernel.index(self._pairs, self._shift, self._width, self._height,
+                                 len(self._radius), self._nchunk())
 
     def _nchunk(self) -> int:
         """Chunks of disks, one per thread actually used."""
         return max(1, min(self.threads, numba.config.NUMBA_NUM_THREADS))
 
+    def _advance(self, nsteps: int, pending: bool, dt: float):
+        return kernel.advance(self._D, self._A, self._theta, self._mass, self._idx, self._xi,
+                              self._fn, self._ft, self._xi_base, self._fn_base,
+                              self._ft_base, self._ref, self._height, self._g, self._law, dt,
+                              0.5 * self.skin, nsteps, pending, self._nchunk() > 1)
+
     def _compute_forces(self):
-        bad = kernel.compute_forces(self._pos, self._vel, self._omega, self._radius,
-                                    self._mass, self._inv_mass, self._inv_inertia,
-                                    self._force, self._torque, self._pairs, self._row,
-                                    self._shift, self._xi, self._fn, self._ft,
-                                    self._xi_base, self._fn_base, self._ft_base, self._width,
-                                    self._height, self._g, self._law, 0.0, self._bounds,
-                                    self._cross_start, self._cross, self._pfx, self._pfy,
-                                    self._touch, False)
-        if bad >= 0:
+        """Forces at the current state, springs and velocities unchanged (dt = 0)."""
+        kernel.gravity_forces(self._A, self._mass, self._g)
+        done, status, bad = self._advance(0, True, 0.0)
+        if status == kernel.BAD:
             self._blow_up(bad)
 
     # -- stepping -----------------------------------------------------------------------
@@ -181,20 +186,11 @@ class Engine:
             BlowUpError: on a non-finite velocity or an overlap above 5 % of a radius; the
                 engine then holds the bad state, so keep the last good snapshot yourself.
         """
-        g = self._g
-        half = 0.5 * self.skin
         left = int(nsteps)
         if self.threads > 1:
             numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))
         while left > 0 or self._pending:
-            args = (self._pos, self._vel, self._theta, self._omega, self._force,
-                    self._torque, self._radius, self._mass, self._inv_mass,
-                    self._inv_inertia, self._pairs, self._row, self._shift, self._xi,
-                    self._fn, self._ft, self._xi_base, self._fn_base, self._ft_base,
-                    self._ref, self._width, self._height, g, self._law, self.dt, half, left,
-                    self._pending, self._bounds, self._cross_start, self._cross, self._pfx,
-                    self._pfy, self._touch, self._nchunk() > 1)
-            done, status, disk = kernel.advance(*args)
+            done, status, disk = self._advance(left, self._pending, self.dt)
             left -= done
             self._step += done
             self._time += done * self.dt

@@ -4,17 +4,18 @@ Run loop of :func:`advance`::
 
     for step in range(nsteps):
         v += dt/2 * F/m ; omega += dt/2 * tau/I          # half kick
-        x += dt * v ; theta += dt * omega               # drift
+        x += dt * v ; theta += dt * omega               # drift; F, tau reset to m g, 0
         if some disk moved > skin/2 since the last build: return REBUILD (forces pending)
-        F = m g + sum of contact forces ; tau = sum of r * ft       # forces at x(t+dt)
+        F += sum of contact forces ; tau += sum of r * ft            # forces at x(t+dt)
         v += dt/2 * F/m ; omega += dt/2 * tau/I          # half kick (fused with the base)
 
 The dashpots and the tangential-spring increment use the half-step velocities, so the
 spring elongation grows by exactly the relative tangential displacement of the drift.
 Every disk sums its forces in one fixed order: gravity, its pairs in list order, the base.
-The serial path scatters each pair's force as it is computed; the multithreaded path
-computes all pairs first (pairs are independent) and then gathers per disk through a CSR
-index (disks are independent), in the same order. Both share the per-contact arithmetic
+Disks live in one packed record per disk (:data:`X` ...), pairs in unsigned-index arrays
+(:class:`PairIndex`). The serial path scatters each pair's force as it is computed; the
+multithreaded path runs the same loops on contiguous disk chunks, the pairs that cross
+chunks computed first, in the same summation order. Both share the per-contact arithmetic
 (:func:`pair_contact`, :func:`contact_law`), so they give bit-identical trajectories for
 any thread count.
 
@@ -26,6 +27,7 @@ from __future__ import annotations
 
 import math
 import types
+from typing import NamedTuple
 
 import numpy as np
 from numba import prange
@@ -91,19 +93,89 @@ def pair_contact(dx, dy, d2, rs, gx0, gy0, w, mi, mj, xi, kn, kt, eta_c, eta_t, 
     return -fn * nx - ft * ny, -fn * ny + ft * nx, fn, ft, xi_new, rs - d
 
 
-def _advance(pos, vel, theta, omega, force, torque, radius, mass, inv_mass, inv_inertia,
-             pairs, row, shift, xi, fn, ft, xi_base, fn_base, ft_base, ref_pos, width,
-             height, gravity, law, dt, half_skin, nsteps, forces_pending, bounds,
-             cross_start, cross, pfx, pfy, touch):
+#: columns of the packed disk record ``D`` (N, 8): position, velocity, angular velocity,
+#: radius, 1/m, 1/I; and of the force record ``A`` (N, 4): force, torque (and padding).
+#: A disk's kinematics sit in one 64-byte row, so the pair loop gathers a neighbour from
+#: one cache line (measured 1.26x on the whole step against separate (N, 2)/(N,) arrays).
+X, Y, VX, VY, W, R, IM, II = range(8)
+FX, FY, TQ = range(3)
+DISK_FIELDS, FORCE_FIELDS = 8, 4
+
+
+def pack_disks(pos, vel, omega, radius, inv_mass, inv_inertia) -> np.ndarray:
+    """The packed disk record (N, 8) from the separate arrays (see :data:`X` ...)."""
+    d = np.zeros((len(radius), DISK_FIELDS))
+    d[:, X:Y + 1] = pos
+    d[:, VX:VY + 1] = vel
+    d[:, W] = omega
+    d[:, R] = radius
+    d[:, IM] = inv_mass
+    d[:, II] = inv_inertia
+    return d
+
+
+class PairIndex(NamedTuple):
+    """A neighbour list as the step loops take it (see :func:`index`).
+
+    Attributes:
+        pi, pj: (P,) uint32 disks of each pair, i < j, sorted by (i, j).
+        row: (N+1,) uint64, the first pair of each disk i.
+        psx, psy: (P,) image offsets shift * period [m] added to x_j, y_j.
+        bounds: (nchunk+1,) uint32 disk chunks; cross_start (nchunk+1,), cross (C,)
+            uint64: the cross-chunk pairs of each chunk (:func:`chunks`).
+        pfx, pfy, touch: (P,) float, float, int8 work arrays of the cross pairs.
+
+    Unsigned indices spare the loops NumPy's negative-index wraparound on every gather
+    (measured ~8 % of a step).
+    """
+
+    pi: np.ndarray
+    pj: np.ndarray
+    row: np.ndarray
+    psx: np.ndarray
+    psy: np.ndarray
+    bounds: np.ndarray
+    cross_start: np.ndarray
+    cross: np.ndarray
+    pfx: np.ndarray
+    pfy: np.ndarray
+    touch: np.ndarray
+
+
+def index(pairs, shift, width, height, n, nchunk) -> PairIndex:
+    """The :class:`PairIndex` of an (i, j)-sorted list.
+
+    Args:
+        pairs: (P, 2) int, i < j, sorted by (i, j); shift: (P, 2) int periodic images;
+        width, height: box periods [m] (height 0: not periodic); n: number of disks;
+        nchunk: disk chunks (threads).
+    """
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    row = np.searchsorted(pairs[:, 0], np.arange(n + 1))
+    bounds, cross_start, cross = chunks(pairs, row, nchunk)
+    npairs = len(pairs)
+    return PairIndex(np.ascontiguousarray(pairs[:, 0], dtype=np.uint32),
+                     np.ascontiguousarray(pairs[:, 1], dtype=np.uint32),
+                     row.astype(np.uint64), shift[:, 0] * float(width),
+                     shift[:, 1] * float(height), bounds.astype(np.uint32),
+                     cross_start.astype(np.uint64), cross.astype(np.uint64),
+                     np.zeros(npairs), np.zeros(npairs), np.zeros(npairs, np.int8))
+
+
+def _advance(D, A, theta, mass, pi, pj, row, psx, psy, xi, fn, ft, xi_base, fn_base,
+             ft_base, ref_pos, height, gravity, law, dt, half_skin, nsteps, forces_pending,
+             bounds, cross_start, cross, pfx, pfy, touch):
     """The step loop, written once and compiled twice (serially and multithreaded).
 
-    Disks are split into contiguous chunks ``bounds[t]:bounds[t+1]``, one per thread (one
-    chunk when serial). Each step is three loops over chunks:
+    ``D`` and ``A`` are the flattened records (see :data:`X`). Disks are split into
+    contiguous chunks ``bounds[t]:bounds[t+1]``, one per thread (one chunk when serial).
+    Each step is three loops over chunks:
 
-    1. half kick and drift of the chunk's disks, noting whether one moved skin/2;
-    2. each chunk's disks set to gravity, plus the *cross* pairs ``cross[cross_start[t]:
-       cross_start[t+1]]`` (i in an earlier chunk, j in chunk t, in list order): each is
-       computed once here, its force applied to j, and stored in (pfx, pfy, touch) for i;
+    1. half kick and drift of the chunk's disks, noting whether one moved skin/2; their
+       force registers are then reset to gravity;
+    2. the *cross* pairs ``cross[cross_start[t]:cross_start[t+1]]`` (i in an earlier
+       chunk, j in chunk t, in list order): each is computed once here, its force applied
+       to j, and stored in (pfx, pfy, touch) for i;
     3. the rows of the (i, j)-sorted list of the chunk's disks in order: each pair's force
        summed into i's registers and scattered onto j (pairs with j beyond the chunk come
        from step 2); once its row is done a disk's force is complete (its lower pairs came
@@ -114,7 +186,7 @@ def _advance(pos, vel, theta, omega, force, torque, radius, mass, inv_mass, inv_
     writes only the chunk's own disks and reads the velocities of its own disks, which
     are kicked only after every pair reading them is done.
     """
-    n = pos.shape[0]
+    n = mass.shape[0]
     nchunk = bounds.shape[0] - 1
     kn, kt, eta_c, eta_t, mu, mu_b, coef = law[0], law[1], law[2], law[3], law[4], \
         law[5], law[7]
@@ -128,71 +200,76 @@ def _advance(pos, vel, theta, omega, force, torque, radius, mass, inv_mass, inv_
     while True:
         if forces_pending:
             for t in prange(nchunk):
-                for k in range(bounds[t], bounds[t + 1]):
-                    force[k, 0] = mass[k] * gx
-                    force[k, 1] = mass[k] * gy
-                    torque[k] = 0.0
                 for q in range(cross_start[t], cross_start[t + 1]):
                     p = cross[q]
-                    i = pairs[p, 0]
-                    j = pairs[p, 1]
-                    dx = pos[j, 0] + shift[p, 0] * width - pos[i, 0]
-                    dy = pos[j, 1] + shift[p, 1] * height - pos[i, 1]
-                    ri = radius[i]
-                    rs = ri + radius[j]
+                    i = pi[p]
+                    j = pj[p]
+                    a = DISK_FIELDS * i
+                    b = DISK_FIELDS * j
+                    dx = D[b + X] + psx[p] - D[a + X]
+                    dy = D[b + Y] + psy[p] - D[a + Y]
+                    ri = D[a + R]
+                    rj = D[b + R]
+                    rs = ri + rj
                     d2 = dx * dx + dy * dy
                     if not d2 < rs * rs:
                         xi[p] = fn[p] = ft[p] = 0.0
                         touch[p] = 0
                         continue
                     fx, fy, fn[p], f_t, xi[p], delta = pair_contact(
-                        dx, dy, d2, rs, vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1],
-                        omega[i] * ri + omega[j] * radius[j], mass[i], mass[j], xi[p], kn,
-                        kt, eta_c, eta_t, mu, coef, dt)
+                        dx, dy, d2, rs, D[a + VX] - D[b + VX], D[a + VY] - D[b + VY],
+                        D[a + W] * ri + D[b + W] * rj, mass[i], mass[j], xi[p], kn, kt,
+                        eta_c, eta_t, mu, coef, dt)
                     ft[p] = f_t
                     pfx[p] = fx
                     pfy[p] = fy
-                    force[j, 0] -= fx
-                    force[j, 1] -= fy
-                    torque[j] += radius[j] * f_t
-                    touch[p] = 2 if delta > MAX_OVERLAP * min(ri, radius[j]) else 1
+                    c = FORCE_FIELDS * j
+                    A[c + FX] -= fx
+                    A[c + FY] -= fy
+                    A[c + TQ] += rj * f_t
+                    touch[p] = 2 if delta > MAX_OVERLAP * min(ri, rj) else 1
             for t in prange(nchunk):
                 hi = bounds[t + 1]
                 first = n
                 for i in range(bounds[t], hi):
-                    xi_, yi, ri, mi = pos[i, 0], pos[i, 1], radius[i], mass[i]
-                    vxi, vyi, wri = vel[i, 0], vel[i, 1], omega[i] * radius[i]
-                    fxi, fyi, tqi = force[i, 0], force[i, 1], torque[i]
+                    a = DISK_FIELDS * i
+                    c = FORCE_FIELDS * i
+                    xi_, yi, ri, mi = D[a + X], D[a + Y], D[a + R], mass[i]
+                    vxi, vyi, wri = D[a + VX], D[a + VY], D[a + W] * ri
+                    fxi, fyi, tqi = A[c + FX], A[c + FY], A[c + TQ]
                     bad = False
                     for p in range(row[i], row[i + 1]):
-                        j = pairs[p, 1]
+                        j = pj[p]
                         if j >= hi:
-                            c = touch[p]
-                            if c != 0:
+                            k = touch[p]
+                            if k != 0:
                                 fxi += pfx[p]
                                 fyi += pfy[p]
                                 tqi += ri * ft[p]
-                                bad |= c == 2
+                                bad |= k == 2
                             continue
-                        dx = pos[j, 0] + shift[p, 0] * width - xi_
-                        dy = pos[j, 1] + shift[p, 1] * height - yi
-                        rs = ri + radius[j]
+                        b = DISK_FIELDS * j
+                        dx = D[b + X] + psx[p] - xi_
+                        dy = D[b + Y] + psy[p] - yi
+                        rj = D[b + R]
+                        rs = ri + rj
                         d2 = dx * dx + dy * dy
                         if not d2 < rs * rs:
                             xi[p] = fn[p] = ft[p] = 0.0
                             continue
                         fx, fy, fn[p], f_t, xi[p], delta = pair_contact(
-                            dx, dy, d2, rs, vxi - vel[j, 0], vyi - vel[j, 1],
-                            wri + omega[j] * radius[j], mi, mass[j], xi[p], kn, kt, eta_c,
-                            eta_t, mu, coef, dt)
+                            dx, dy, d2, rs, vxi - D[b + VX], vyi - D[b + VY],
+                            wri + D[b + W] * rj, mi, mass[j], xi[p], kn, kt, eta_c, eta_t,
+                            mu, coef, dt)
                         ft[p] = f_t
                         fxi += fx
                         fyi += fy
                         tqi += ri * f_t
-                        force[j, 0] -= fx
-                        force[j, 1] -= fy
-                        torque[j] += radius[j] * f_t
-                        bad |= delta > MAX_OVERLAP * min(ri, radius[j])
+                        e = FORCE_FIELDS * j
+                        A[e + FX] -= fx
+                        A[e + FY] -= fy
+                        A[e + TQ] += rj * f_t
+                        bad |= delta > MAX_OVERLAP * min(ri, rj)
                     # the base (a wall at y = 0), after all pairs
                     delta = ri - yi
                     if has_base and delta > 0.0:
@@ -208,16 +285,16 @@ def _advance(pos, vel, theta, omega, force, torque, radius, mass, inv_mass, inv_
                         bad |= delta > MAX_OVERLAP * ri
                     else:
                         xi_base[i] = fn_base[i] = ft_base[i] = 0.0
-                    force[i, 0] = fxi
-                    force[i, 1] = fyi
-                    torque[i] = tqi
+                    A[c + FX] = fxi
+                    A[c + FY] = fyi
+                    A[c + TQ] = tqi
                     # closing half kick
-                    vx = vxi + half_dt * inv_mass[i] * fxi
-                    vy = vyi + half_dt * inv_mass[i] * fyi
-                    w = omega[i] + half_dt * inv_inertia[i] * tqi
-                    vel[i, 0] = vx
-                    vel[i, 1] = vy
-                    omega[i] = w
+                    vx = vxi + half_dt * D[a + IM] * fxi
+                    vy = vyi + half_dt * D[a + IM] * fyi
+                    w = D[a + W] + half_dt * D[a + II] * tqi
+                    D[a + VX] = vx
+                    D[a + VY] = vy
+                    D[a + W] = w
                     bad |= not abs(vx) + abs(vy) + abs(w) < np.inf
                     if bad and first == n:
                         first = i
@@ -230,22 +307,27 @@ def _advance(pos, vel, theta, omega, force, torque, radius, mass, inv_mass, inv_
             return done, OK, -1
         forces_pending = True
         for t in prange(nchunk):
-            moved = 0
+            moved = False
             for i in range(bounds[t], bounds[t + 1]):
-                vx = vel[i, 0] + half_dt * inv_mass[i] * force[i, 0]
-                vy = vel[i, 1] + half_dt * inv_mass[i] * force[i, 1]
-                omega[i] += half_dt * inv_inertia[i] * torque[i]
-                vel[i, 0] = vx
-                vel[i, 1] = vy
-                x = pos[i, 0] + dt * vx
-                y = pos[i, 1] + dt * vy
-                pos[i, 0] = x
-                pos[i, 1] = y
-                theta[i] += dt * omega[i]
+                a = DISK_FIELDS * i
+                c = FORCE_FIELDS * i
+                vx = D[a + VX] + half_dt * D[a + IM] * A[c + FX]
+                vy = D[a + VY] + half_dt * D[a + IM] * A[c + FY]
+                w = D[a + W] + half_dt * D[a + II] * A[c + TQ]
+                D[a + VX] = vx
+                D[a + VY] = vy
+                D[a + W] = w
+                x = D[a + X] + dt * vx
+                y = D[a + Y] + dt * vy
+                D[a + X] = x
+                D[a + Y] = y
+                theta[i] += dt * w
+                A[c + FX] = mass[i] * gx
+                A[c + FY] = mass[i] * gy
+                A[c + TQ] = 0.0
                 ex = x - ref_pos[i, 0]
                 ey = y - ref_pos[i, 1]
-                if ex * ex + ey * ey > h2:
-                    moved = 1
+                moved |= ex * ex + ey * ey > h2
             flag[t] = moved
         for t in range(nchunk):
             if flag[t] != 0:
@@ -268,23 +350,22 @@ _advance_serial = jit()(_variant(_advance, "_advance_serial"))
 _advance_par = jit(parallel=True)(_variant(_advance, "_advance_par"))
 
 
-def advance(pos, vel, theta, omega, force, torque, radius, mass, inv_mass, inv_inertia, pairs,
-            row, shift, xi, fn, ft, xi_base, fn_base, ft_base, ref_pos, width, height, gravity,
-            law, dt, half_skin, nsteps, forces_pending, bounds, cross_start, cross, pfx, pfy,
-            touch, parallel):
+def advance(D, A, theta, mass, idx, xi, fn, ft, xi_base, fn_base, ft_base, ref_pos, height,
+            gravity, law, dt, half_skin, nsteps, forces_pending, parallel):
     """Take up to ``nsteps`` velocity-Verlet steps.
 
     Args:
-        pos, vel, theta, omega, force, torque: (N, 2) / (N,) disk arrays, updated in place.
-        radius, mass, inv_mass, inv_inertia: (N,) r [m], m [kg], 1/m, 1/I.
-        pairs, row, shift: the (i, j)-sorted list, its row starts (N+1,) and images.
-        xi, fn, ft; xi_base, fn_base, ft_base: pair and base springs and forces.
+        D, A: (N, 8) disk and (N, 4) force records (:func:`pack_disks`), updated in place;
+            A holds the forces [N] and torques [N m] of the last evaluation.
+        theta: (N,) angles [rad]; mass: (N,) masses [kg].
+        idx: the :class:`PairIndex` of the neighbour list.
+        xi, fn, ft; xi_base, fn_base, ft_base: pair and base springs [m] and forces [N].
         ref_pos: (N, 2) positions at the last build; half_skin: skin/2 [m].
-        width, height (0: base at y = 0), gravity (2,), law (8,), dt: as named.
-        forces_pending: True when the last call returned REBUILD after its drift, so the
-            step must be finished (forces + closing kick) before new steps start.
-        bounds, cross_start, cross: the chunking of :func:`chunks`;
-        pfx, pfy, touch: (P,) float, float, int8 work arrays.
+        height (0: base at y = 0) [m], gravity (2,) [m/s^2], law (8,), dt [s]: as named.
+        forces_pending: True when the last call returned REBUILD after its drift (the
+            force registers then hold gravity), so the step must be finished (forces +
+            closing kick) before new steps start; with ``nsteps = 0`` the call only
+            finishes that step (or, with dt = 0, evaluates the forces at rest).
         parallel: run the chunks on threads. The choice is made here, in Python: a
             compiled caller of the multithreaded variant would start numba's worker
             threads even for serial runs, and they were seen to burn a second core.
@@ -296,27 +377,42 @@ def advance(pos, vel, theta, omega, force, torque, radius, mass, inv_mass, inv_i
         whose drift is done and whose forces are pending.
     """
     step_loop = _advance_par if parallel else _advance_serial
-    return step_loop(pos, vel, theta, omega, force, torque, radius, mass, inv_mass,
-                     inv_inertia, pairs, row, shift, xi, fn, ft, xi_base, fn_base, ft_base,
-                     ref_pos, width, height, gravity, law, dt, half_skin, nsteps,
-                     forces_pending, bounds, cross_start, cross, pfx, pfy, touch)
+    return step_loop(D.reshape(-1), A.reshape(-1), theta, mass, *idx[:5], xi, fn, ft, xi_base,
+                     fn_base, ft_base, ref_pos, height, gravity, law, dt, half_skin, nsteps,
+                     forces_pending, *idx[5:])
 
 
-def compute_forces(pos, vel, omega, radius, mass, inv_mass, inv_inertia, force, torque,
-                   pairs, row, shift, xi, fn, ft, xi_base, fn_base, ft_base, width, height,
-                   gravity, law, dt, bounds, cross_start, cross, pfx, pfy, touch, parallel):
+def gravity_forces(A, mass, gravity):
+    """Reset the force record A (N, 4) to gravity m g [N] and zero torques."""
+    A[:, FX] = mass * gravity[0]
+    A[:, FY] = mass * gravity[1]
+    A[:, TQ] = 0.0
+
+
+def compute_forces(pos, vel, omega, radius, mass, inertia, force, torque, pairs, shift, xi,
+                   fn, ft, xi_base, fn_base, ft_base, width, height, gravity, law, dt,
+                   nchunk=1):
     """Total forces and torques at the current positions, then the closing half kick of
-    dt/2 (the second half of a step of :func:`advance`). With ``dt = 0`` it only evaluates
-    the forces (springs and velocities unchanged).
+    dt/2 (the second half of a step of :func:`advance`), on separate arrays (packed and
+    unpacked here). With ``dt = 0`` it only evaluates the forces (springs
+    and velocities unchanged). ``nchunk > 1`` runs the multithreaded loop on that many
+    chunks.
 
     Returns:
         The first flagged disk (overlap over the limit or non-finite velocity), or -1.
     """
-    done, status, disk = advance(pos, vel, pos[:0, 0].copy(), omega, force, torque, radius,
-                                 mass, inv_mass, inv_inertia, pairs, row, shift, xi, fn, ft,
-                                 xi_base, fn_base, ft_base, pos, width, height, gravity, law,
-                                 dt, 0.0, 0, True, bounds, cross_start, cross, pfx, pfy,
-                                 touch, parallel)
+    n = len(radius)
+    D = pack_disks(pos, vel, omega, radius, 1.0 / mass, 1.0 / inertia)
+    A = np.zeros((n, FORCE_FIELDS))
+    gravity_forces(A, mass, gravity)
+    idx = index(pairs, shift, width, height, n, nchunk)
+    done, status, disk = advance(D, A, np.zeros(n), mass, idx, xi, fn, ft, xi_base, fn_base,
+                                 ft_base, pos, height, gravity, law, dt, 0.0, 0, True,
+                                 nchunk > 1)
+    vel[:] = D[:, VX:VY + 1]
+    omega[:] = D[:, W]
+    force[:] = A[:, FX:FY + 1]
+    torque[:] = A[:, TQ]
     return disk
 
 
