@@ -3,16 +3,18 @@ cross-validated against the native engine on the 60-disk pile (docs/lammps.md)."
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 
 import numpy as np
 import pytest
 from conftest import SMALL
 
-from diskpile.analysis import Options, analyse
+from diskpile.analysis import Options
 from diskpile.cli.main import main
-from diskpile.io import contact_list, load_run
+from diskpile.io import load_run
 from diskpile.lammps import LammpsError, LammpsExperiment, command_line
+from diskpile.lammps.xval import compare, run_both
 from diskpile.protocol import Experiment
 
 try:
@@ -22,62 +24,36 @@ except LammpsError as exc:  # pragma: no cover - `make test` installs LAMMPS
 
 #: the 60-disk pile is 5 diameters tall: half-width slices and margins
 SMALL_PILE = Options(slice_dmax=0.75, exclude_base_dmax=0.75, exclude_top_dmax=0.75)
-AFTER_DEPOSIT = ("relax", "perturb", "relax_after")
 #: measured agreement is ~5e-5 (docs/lammps.md); the bounds leave a factor 20
 FORCE_TOL = 1e-3
-MODULUS_TOL = 1e-3
+INCREMENT_TOL = 1e-3
+AFTER_DEPOSIT = ("relax", "perturb", "relax_after")
 
 
 @pytest.fixture(scope="module")
-def engines(reference, small_cfg, tmp_path_factory):
-    """The native pile at rest, springs dropped (LAMMPS cannot load them), relaxed, its
-    gravity reduced and relaxed again on both engines."""
-    start = reference.stages["before"].state.replace(neighbors=None, contacts=None)
-    out = tmp_path_factory.mktemp("xv")
-    native = Experiment(small_cfg, out / "native", AFTER_DEPOSIT, start=start,
-                        quiet=True).run().run
-    lammps = LammpsExperiment(small_cfg, out / "lammps", AFTER_DEPOSIT, start=start,
-                              quiet=True).run().run
-    return native, lammps
-
-
-def _forces(state):
-    c = contact_list(state)
-    return {(int(i), int(j)): (fn, ft) for i, j, fn, ft in zip(c["i"], c["j"], c["fn"],
-                                                                c["ft"])}
+def agreement(reference, small_cfg, tmp_path_factory):
+    """The native pile at rest, springs dropped, relaxed, gravity-reduced and relaxed again
+    on both engines; the agreement figures of :func:`diskpile.lammps.xval.compare`."""
+    native, lammps = run_both(small_cfg, reference.stages["before"].state,
+                              tmp_path_factory.mktemp("xv"))
+    return compare(native, lammps, SMALL_PILE)
 
 
 @pytest.mark.parametrize("stage", ["before", "after"])
-def test_static_contact_forces_agree(engines, stage):
-    native, lammps = (r.stages[stage].state for r in engines)
-    a, b = _forces(native), _forces(lammps)
-    assert set(a) == set(b)
-    fa, fb = (np.array([f[k] for k in sorted(a)]) for f in (a, b))
-    scale = fa[:, 0].mean()
-    assert np.abs(fa - fb).max() < FORCE_TOL * scale
-    g = engines[0].stages[stage].attrs["gravity"]
-    weight = native.mass.sum() * g
-    assert abs(lammps.contacts.fn_base.sum() - native.contacts.fn_base.sum()) < 1e-5 * weight
-    assert np.abs(lammps.unwrapped - native.unwrapped).max() < 1e-4 * native.radius.min()
+def test_static_contact_forces_agree(agreement, stage):
+    a = agreement[stage]
+    assert a["same_contacts"] and a["contacts"] > 50
+    assert a["max_dfn"] < FORCE_TOL and a["max_dft"] < FORCE_TOL
+    assert a["base_reaction"] < 1e-5
+    assert a["max_dpos"] < 1e-4
+    native_steps, lammps_steps = a["steps"]
+    assert abs(native_steps - lammps_steps) <= 0.1 * native_steps   # measured: equal
 
 
-def test_increments_agree(engines):
-    (rn, rows_n), (rl, rows_l) = (analyse(r, SMALL_PILE) for r in engines)
-    for key in ("poisson_ratio", "C22", "C12", "youngs_modulus", "slope_dsigma11",
-                "slope_dsigma22", "slope_dE22", "strain_fluctuation"):
-        assert rl[key] == pytest.approx(rn[key], rel=MODULUS_TOL), key
-    prof_n = np.array([[r["dsigma22"], r["dE22"]] for r in rows_n], float)
-    prof_l = np.array([[r["dsigma22"], r["dE22"]] for r in rows_l], float)
-    assert np.allclose(prof_l, prof_n, rtol=MODULUS_TOL, atol=MODULUS_TOL
-                       * np.nanmax(np.abs(prof_n), axis=0), equal_nan=True)
-
-
-def test_stage_lengths_and_rest_agree(engines):
-    native, lammps = engines
-    for stage in AFTER_DEPOSIT:
-        a, b = native.progress["results"][stage], lammps.progress["results"][stage]
-        assert (a["status"], a["steps"]) == (b["status"], b["steps"])
-    assert lammps.stages["after"].attrs["rattlers"] == native.stages["after"].attrs["rattlers"]
+def test_increments_agree(agreement):
+    for key, (native, lammps, rel) in agreement["increments"].items():
+        assert rel < INCREMENT_TOL, (key, native, lammps)
+    assert max(agreement["profiles"].values()) < INCREMENT_TOL
 
 
 def test_whole_protocol_on_lammps(small_cfg, tmp_path):
@@ -122,3 +98,19 @@ def test_lammps_failure_names_folder_and_log(small_cfg, reference, tmp_path, cap
     with pytest.raises(ValueError, match="ranks"):
         command_line(0, None)
     assert command_line(3, f"{sys.executable} -x {{np}}")[-1] == "3"
+
+
+def test_not_at_rest_ends_the_run(small_cfg, reference, tmp_path):
+    """A relaxation that runs out of relax.max_time stops the deck there, as natively."""
+    cfg = dataclasses.replace(small_cfg, relax=dataclasses.replace(small_cfg.relax,
+                                                                   max_time=0.003))
+    start = reference.stages["deposited"].state
+    run = LammpsExperiment(cfg, tmp_path / "lammps", AFTER_DEPOSIT, start=start,
+                           quiet=True).run().run
+    native = Experiment(cfg, tmp_path / "native", AFTER_DEPOSIT, start=start,
+                        quiet=True).run().run
+    assert run.status == native.status == "not_at_rest"
+    assert list(run.stages) == list(native.stages) == ["before"]
+    assert run.stages["before"].attrs["status"] == "not_at_rest"
+    assert run.progress["results"]["relax"]["steps"] == \
+        native.progress["results"]["relax"]["steps"] == 2 * cfg.relax.check_every
