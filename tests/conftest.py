@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -57,6 +58,44 @@ def datasets(path) -> dict:
         f.visititems(lambda k, v: out.__setitem__(k, v[()]) if isinstance(v, h5py.Dataset)
                      else None)
     return out
+
+
+#: run-file attributes and progress entries that differ between identical runs: wall-clock
+#: times and the checksum of the attributes (which covers them)
+VOLATILE_KEYS = ("wall", "stage_wall0", "wall_time", "created", "attrs_crc32")
+
+
+def without_volatile(value):
+    """``value`` (JSON-like) without the :data:`VOLATILE_KEYS` entries, at any depth."""
+    if isinstance(value, dict):
+        return {k: without_volatile(v) for k, v in value.items() if k not in VOLATILE_KEYS}
+    return value
+
+
+def contents(path) -> tuple[dict, dict]:
+    """(datasets, attributes) of a run file, JSON decoded, the volatile entries left out."""
+    attrs = {}
+    with h5py.File(path, "r") as f:
+        f.visititems(lambda k, v: attrs.__setitem__(k, dict(v.attrs)))
+        attrs["/"] = dict(f.attrs)
+    for group in attrs.values():
+        for k, v in group.items():
+            if k in ("progress", "attrs", "order"):
+                group[k] = json.loads(v)
+    return datasets(path), without_volatile(attrs)
+
+
+def assert_same_run(path, want_path, skip=()):
+    """Bit-identical datasets and identical attributes (the volatile ones and the root
+    attributes named in ``skip`` aside)."""
+    got, want = contents(path), contents(want_path)
+    assert got[0].keys() == want[0].keys()
+    for k in want[0]:
+        np.testing.assert_array_equal(got[0][k], want[0][k], err_msg=k)
+    for attrs in (got[1], want[1]):
+        for k in skip:
+            attrs["/"].pop(k)
+    assert got[1] == want[1]
 
 
 @pytest.fixture

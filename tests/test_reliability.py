@@ -8,7 +8,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import resource
 import signal
 import subprocess
 import sys
@@ -16,53 +15,22 @@ import time
 from pathlib import Path
 
 import h5py
+import numba
 import numpy as np
 import pytest
 
 from diskpile import config
-from diskpile.io import RunFileError, load_run
 from diskpile.cli.main import main
+from diskpile.io import load_run, write_run
 from diskpile.protocol import STAGES, Experiment
+from diskpile.relax import RestCriteria
 
-from conftest import SMALL, datasets, run_cli
+from conftest import SMALL, assert_same_run, run_cli
 
 #: checkpoints every 10,000 steps (27 in a run of the 60-disk pile), so kills find them
 CHECKPOINT_EVERY = 10_000
 #: seconds of wall time a child gets, at most, after its last checkpoint before the kill
 KILL_WINDOW = 0.08
-#: the run-file attributes and progress entries that hold wall-clock times
-WALL_KEYS = ("wall", "stage_wall0", "wall_time", "created")
-
-
-def without_wall(value):
-    """``value`` (JSON-like) with every wall-clock entry removed."""
-    if isinstance(value, dict):
-        return {k: without_wall(v) for k, v in value.items() if k not in WALL_KEYS}
-    return value
-
-
-def contents(path) -> tuple[dict, dict]:
-    """(datasets, attributes) of a run file, wall-clock times left out, JSON decoded."""
-    attrs = {}
-    with h5py.File(path, "r") as f:
-        f.visititems(lambda k, v: attrs.__setitem__(k, dict(v.attrs)))
-        attrs["/"] = dict(f.attrs)
-    for group in attrs.values():
-        for k, v in group.items():
-            if k in ("progress", "attrs", "order"):
-                group[k] = json.loads(v)
-    return datasets(path), without_wall(attrs)
-
-
-def assert_same_run(path, want_path):
-    """Bit-identical datasets and identical attributes (wall-clock times aside)."""
-    got, want = contents(path), contents(want_path)
-    assert got[0].keys() == want[0].keys()
-    for k in want[0]:
-        np.testing.assert_array_equal(got[0][k], want[0][k], err_msg=k)
-    assert got[1] == want[1]
-
-
 @pytest.fixture(scope="module")
 def often(small_cfg, tmp_path_factory):
     """(config file, uninterrupted run file) of the 60-disk pile checkpointed often."""
@@ -270,3 +238,67 @@ def test_read_only_folder_is_refused_in_one_line(small_cfg, tmp_path, capsys):
         out.chmod(0o755)
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 1 and "Permission denied" in err[0] and str(out) in err[0]
+
+
+# -- determinism across thread counts --------------------------------------------------------
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2,
+                    reason="numba has one thread here, so threads = 2 runs the serial loop")
+def test_two_threads_write_the_same_run_file_as_one(reference, small_cfg, tmp_path):
+    """The threaded loop engages for any threads > 1 (two disk chunks, even on 60 disks)."""
+    two = dataclasses.replace(small_cfg, integration=dataclasses.replace(
+        small_cfg.integration, threads=2))
+    run = Experiment(two, tmp_path, quiet=True).run().run
+    assert config.loads(run.config).integration.threads == 2
+    assert_same_run(run.path, reference.path, skip=("config",))
+
+
+# -- physical guards on the files and the command line ---------------------------------------
+
+def _source(reference, cfg, path, stages):
+    """A run file holding ``stages`` of the reference run under the configuration ``cfg``."""
+    return write_run(path, status="complete", config=config.dumps(cfg), seed=cfg.seed,
+                     progress={}, diagnostics={},
+                     stages={k: (reference.stages[k].state, reference.stages[k].attrs)
+                             for k in stages})
+
+
+def test_not_at_rest_exits_1_with_the_residuals(reference, small_cfg, tmp_path, capsys):
+    rule = dataclasses.replace(small_cfg.relax, max_time=0.003, unbalanced=1e-9)
+    tight = dataclasses.replace(small_cfg, relax=rule)
+    src = _source(reference, tight, tmp_path / "src.h5", ["deposited"])
+    assert main(["relax", str(src), "--out", str(tmp_path / "r"), "--quiet"]) == 1
+    out = capsys.readouterr().out
+    run = load_run(tmp_path / "r" / "run.h5")
+    res = run.stages["before"].attrs
+    assert run.status == "not_at_rest" and res["status"] == "not_at_rest"
+    assert res["sim_time"] > rule.max_time
+    crit = RestCriteria(**{f.name: res[f.name] for f in dataclasses.fields(RestCriteria)})
+    assert not crit.satisfied(rule) and res["unbalanced"] > rule.unbalanced
+    assert (f"relax       not_at_rest sim {res['sim_time']:.4f} s" in out
+            and f"unbalanced {res['unbalanced']:.2e}, max speed {res['max_speed']:.2e}" in out)
+    relax_rows = run.diagnostics["stage"] == 1    # the history up to the end, kept
+    assert relax_rows.sum() >= 2
+    assert run.diagnostics["step"][relax_rows][-1] == run.stages["before"].state.step
+
+
+def test_a_large_gravity_change_is_flagged_not_elastic(reference, small_cfg, tmp_path,
+                                                       capsys):
+    """Gravity down to 30 % opens contacts: analysis.json and the command line say the
+    response is not elastic (the paper's 10 % stays elastic: test_analysis)."""
+    big = dataclasses.replace(small_cfg, perturb=dataclasses.replace(small_cfg.perturb,
+                                                                     factor=0.3))
+    src = _source(reference, big, tmp_path / "src.h5", ["deposited", "before"])
+    out = tmp_path / "p"
+    assert main(["perturb", str(src), "--out", str(out), "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["analyse", str(out / "run.h5"), "--slice-dmax", "0.75"]) == 0
+    printed = capsys.readouterr().out
+    data = json.loads((out / "analysis.json").read_text())
+    changed = data["opened"] + data["closed"] + data["sliding_after"]
+    assert changed > 0.02 * data["contacts_before"] and data["elastic_response"] is False
+    assert data["warnings"] == [
+        f"response not elastic: {data['opened']} contacts opened, {data['closed']} closed, "
+        f"{data['sliding_after']} slid (of {data['contacts_before']}); the elastic "
+        "constants are fitted to a partly plastic response"]
+    assert f"warning: {data['warnings'][0]}" in printed.splitlines()

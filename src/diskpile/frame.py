@@ -102,23 +102,25 @@ class Frame:
 
     @classmethod
     def from_arrays(cls, width, pos, radius, mass, i, j, normal, fn, ft, gravity) -> "Frame":
-        """Validate and freeze plain arrays (see the class attributes for shapes).
+        """Validate and freeze plain arrays (see the class attributes for shapes; a frame
+        without contacts is valid, its contact arrays empty).
 
         Raises:
-            FrameError: naming the first problem found (shapes, NaN, radii, disks below the
-                base, overlaps above 5 % of a radius, bad indices, non-unit normals).
+            FrameError: naming the first problem found (non-numeric values, shapes, NaN,
+                radii, disks below the base, disks overlapping by more than 5 % of a
+                radius whether listed as contacts or not, bad or repeated contacts,
+                non-unit normals, gravity).
         """
-        pos = np.array(pos, dtype=float).reshape(-1, 2)
-        radius = np.array(radius, dtype=float).reshape(-1)
-        mass = np.array(mass, dtype=float).reshape(-1)
-        i = np.array(i, dtype=np.int64).reshape(-1)
-        j = np.array(j, dtype=np.int64).reshape(-1)
-        normal = np.array(normal, dtype=float).reshape(-1, 2)
-        fn = np.array(fn, dtype=float).reshape(-1)
-        ft = np.array(ft, dtype=float).reshape(-1)
+        width, gravity = _number("width", width), _number("gravity", gravity)
+        pos, normal = _array("pos", pos, 2), _array("normal", normal, 2)
+        radius, mass, fn, ft = (_array(k, v) for k, v in (("radius", radius),
+                                                           ("mass", mass), ("fn", fn),
+                                                           ("ft", ft)))
+        i, j = _array("i", i, integer=True), _array("j", j, integer=True)
         n, c = len(radius), len(i)
-        if not (width > 0 and np.isfinite(width)):
-            raise FrameError(f"frame width must be positive, got {width!r}")
+        for name, value in (("width", width), ("gravity", gravity)):
+            if not (value > 0 and np.isfinite(value)):
+                raise FrameError(f"frame {name} must be positive and finite, got {value!r}")
         if n == 0:
             raise FrameError("frame has no disks")
         if len(pos) != n or len(mass) != n:
@@ -138,18 +140,17 @@ class Frame:
         if c and (i.min() < 0 or i.max() >= n or j.max() >= n or j.min() < -1
                   or np.any(i == j)):
             raise FrameError("frame: contact indices out of range")
+        if c and len(np.unique(np.stack([np.minimum(i, j), np.maximum(i, j)]), axis=1)[0]) < c:
+            raise FrameError("frame: a contact is listed twice")
         if c and np.abs(np.hypot(*normal.T) - 1).max() > 1e-9:
             raise FrameError("frame: contact normals are not unit vectors")
-        frame = cls(float(width), pos, radius, mass, i, j, normal, fn, ft, float(gravity))
-        if c:
-            worst = np.argmax(frame.overlap / radius[i])
-            if frame.overlap[worst] > 0.05 * radius[i[worst]]:
-                raise FrameError(f"frame: disks {i[worst]} and {j[worst]} overlap by "
-                                 f"{100 * frame.overlap[worst] / radius[i[worst]]:.3g} % of a "
-                                 "radius (> 5 %)")
-        for a in (pos, radius, mass, i, j, normal, fn, ft):
-            a.flags.writeable = False
-        return frame
+        a, b, frac = _worst_overlap(width, pos, radius)
+        if frac > 0.05:
+            raise FrameError(f"frame: disks {a} and {b} overlap by {100 * frac:.3g} % of a "
+                             "radius (> 5 %)")
+        for arr in (pos, radius, mass, i, j, normal, fn, ft):
+            arr.flags.writeable = False
+        return cls(width, pos, radius, mass, i, j, normal, fn, ft, gravity)
 
     @classmethod
     def from_state(cls, state: State, gravity: float) -> "Frame":
@@ -170,3 +171,48 @@ class Frame:
             raise FrameError(f"{path}: no stage {stage!r}; it has {', '.join(run.stages)}")
         st = run.stages[stage]
         return cls.from_state(st.state, float(st.attrs["gravity"]))
+
+
+def _number(name, value) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise FrameError(f"frame {name} must be a number, got {value!r}") from None
+
+
+def _array(name, value, cols: int | None = None, integer: bool = False) -> np.ndarray:
+    """``value`` as a fresh float (or int64) array of shape (n,) or (n, cols)."""
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise FrameError(f"frame: {name} is not an array of numbers") from None
+    if a.size == 0:
+        a = a.reshape((0, cols) if cols else (0,))
+    if a.ndim != (2 if cols else 1) or (cols and a.shape[1] != cols):
+        raise FrameError(f"frame: {name} has shape {a.shape}, expected "
+                         f"{f'(n, {cols})' if cols else '(n,)'}")
+    if integer:
+        if not np.all(a == np.round(a)):    # NaN too
+            raise FrameError(f"frame: {name} holds indices that are not integers")
+        a = a.astype(np.int64)
+    return a
+
+
+def _worst_overlap(width: float, pos: np.ndarray, radius: np.ndarray):
+    """(a, b, overlap / smaller radius) of the most overlapping pair of disks (periodic in
+    x), listed as a contact or not; (-1, -1, 0.0) when no two disks overlap."""
+    from scipy.spatial import cKDTree
+
+    reach = 2 * radius.max()
+    y = pos[:, 1] - pos[:, 1].min()
+    tree = cKDTree(np.stack([np.mod(pos[:, 0], width), y], axis=1),
+                   boxsize=[width, y.max() + 2 * reach + 1.0])
+    pairs = tree.query_pairs(min(reach, width / 2), output_type="ndarray")
+    if not len(pairs):
+        return -1, -1, 0.0
+    a, b = pairs.T
+    d = pos[b] - pos[a]
+    d[:, 0] -= width * np.round(d[:, 0] / width)
+    frac = (radius[a] + radius[b] - np.hypot(*d.T)) / np.minimum(radius[a], radius[b])
+    k = int(np.argmax(frac))
+    return int(a[k]), int(b[k]), float(frac[k])

@@ -11,8 +11,9 @@ Schema (version 1; ``docs/file-format.md`` documents every dataset and its unit)
     /current/state/       the running state (checkpoints only)
     /diagnostics/         one dataset per Diagnostics field, and stage, gravity
 
-Every dataset carries a CRC-32 of its bytes (attribute ``crc32``); :func:`load_run`
-verifies them, so a truncated or bit-flipped file is refused with a one-line error.
+Every dataset carries a CRC-32 of its bytes (attribute ``crc32``), the root one of all
+group attributes (``attrs_crc32``); :func:`load_run` verifies them, so a truncated or
+bit-flipped file is refused with a one-line error.
 """
 
 from __future__ import annotations
@@ -37,6 +38,8 @@ FORMAT = "diskpile-run"
 SCHEMA_VERSION = 1
 #: temporary files of atomic writes: ".NAME.tmp<pid>" next to NAME
 TMP_PREFIX = ".{name}.tmp"
+#: root attribute: CRC-32 of all group attributes (see :func:`_attrs_crc`)
+ATTRS_CRC = "attrs_crc32"
 
 _STATE_ARRAYS = ("pos", "image", "vel", "theta", "omega", "radius", "mass", "inertia",
                  "force", "torque")
@@ -167,25 +170,60 @@ def write_run(path, *, status: str, config: str, seed: int, progress: dict,
         dg = f.create_group("diagnostics")
         for name, arr in diagnostics.items():
             _put(dg, name, np.asarray(arr))
+        f.attrs[ATTRS_CRC] = _attrs_crc(f)
         f.flush()
         image = f.id.get_file_image()
     return atomic_write_bytes(path, image)
 
 
-def _get(group, name, path):
-    if name not in group:
-        raise RunFileError(f"{path}: missing dataset {group.name}/{name}")
-    ds = group[name]
-    arr = ds[()]
-    if "crc32" not in ds.attrs or zlib.crc32(np.ascontiguousarray(arr).tobytes()) != \
-            ds.attrs["crc32"]:
-        raise RunFileError(f"{path}: checksum mismatch in {ds.name} (file corrupted)")
-    return arr
+def _attrs_crc(f) -> int:
+    """CRC-32 over every attribute of the root and the groups of an open run file, in
+    name order (the datasets carry their own checksums)."""
+    groups = [""]
+    f.visititems(lambda name, obj: groups.append(name) if isinstance(obj, h5py.Group)
+                 else None)
+    crc = 0
+    for name in sorted(groups):
+        attrs = f[name].attrs if name else f.attrs
+        for key in sorted(attrs):
+            if key == ATTRS_CRC:
+                continue
+            value = np.asarray(attrs[key])
+            data = str(attrs[key]).encode() if value.dtype.kind in "OUS" else value.tobytes()
+            crc = zlib.crc32(f"/{name}@{key}:{value.dtype.str}=".encode() + data, crc)
+    return crc
 
 
-def _read_state(group, path) -> State:
+def _verified(f, path) -> dict:
+    """Every dataset of an open run file by its full name, each checked against its
+    CRC-32, and the attributes against theirs (files without one predate it)."""
+    arrays = {}
+
+    def check(name, obj):
+        if not isinstance(obj, h5py.Dataset):
+            return
+        arr = obj[()]
+        if "crc32" not in obj.attrs or zlib.crc32(np.ascontiguousarray(arr).tobytes()) != \
+                obj.attrs["crc32"]:
+            raise RunFileError(f"{path}: checksum mismatch in {obj.name} (file corrupted)")
+        arrays[obj.name] = arr
+
+    f.visititems(check)
+    if ATTRS_CRC in f.attrs and int(f.attrs[ATTRS_CRC]) != _attrs_crc(f):
+        raise RunFileError(f"{path}: checksum mismatch in the attributes (file corrupted)")
+    return arrays
+
+
+def _get(arrays, group, name, path):
+    full = f"{group.name}/{name}"
+    if full not in arrays:
+        raise RunFileError(f"{path}: missing dataset {full}")
+    return arrays[full]
+
+
+def _read_state(group, arrays, path) -> State:
     g = group["state"]
-    a = {name: _get(g, name, path) for name in _STATE_ARRAYS + _NEIGHBOR_ARRAYS
+    a = {name: _get(arrays, g, name, path) for name in _STATE_ARRAYS + _NEIGHBOR_ARRAYS
          + _CONTACT_ARRAYS}
     at = g.attrs
     box = Box(float(at["box_width"]), float(at["box_height"]) or None)
@@ -196,11 +234,12 @@ def _read_state(group, path) -> State:
 
 
 def load_run(path) -> Run:
-    """Read a run file, verifying its format, schema version and checksums.
+    """Read a run file, verifying its format, schema version and checksums (of every
+    dataset and of the attributes).
 
     Raises:
         RunFileError: one line naming the file and the problem (missing, not HDF5,
-            truncated, foreign, wrong schema version, corrupted dataset).
+            truncated, foreign, wrong schema version, corrupted dataset or attribute).
     """
     path = Path(path)
     if not path.is_file():
@@ -213,12 +252,17 @@ def load_run(path) -> Run:
             if version != SCHEMA_VERSION:
                 raise RunFileError(f"{path}: schema version {version}, this diskpile reads "
                                    f"version {SCHEMA_VERSION}")
+            for group in ("stages", "diagnostics"):
+                if not isinstance(f.get(group), h5py.Group):
+                    raise RunFileError(f"{path}: missing group /{group}")
+            arrays = _verified(f, path)
             order = json.loads(f["stages"].attrs["order"])
-            stages = {name: Stage(_read_state(f["stages"][name], path),
+            stages = {name: Stage(_read_state(f["stages"][name], arrays, path),
                                   json.loads(f["stages"][name].attrs["attrs"]))
                       for name in order}
-            current = _read_state(f["current"], path) if "current" in f else None
-            diag = {name: _get(f["diagnostics"], name, path) for name in f["diagnostics"]}
+            current = _read_state(f["current"], arrays, path) if "current" in f else None
+            dg = f["diagnostics"]
+            diag = {name: _get(arrays, dg, name, path) for name in dg}
             at = f.attrs
             prov = {k: (v.item() if hasattr(v, "item") else v) for k, v in at.items()
                     if k in ("diskpile_version", "git_commit", "created", "seed")}
@@ -227,7 +271,7 @@ def load_run(path) -> Run:
                        current=current, diagnostics=diag)
     except RunFileError:
         raise
-    except (OSError, KeyError, ValueError, TypeError) as exc:
+    except Exception as exc:    # whatever a damaged file makes h5py, json or numpy raise
         raise RunFileError(f"{path}: unreadable run file ({type(exc).__name__}: "
                            f"{str(exc).splitlines()[0] if str(exc) else 'no detail'})") from exc
 
