@@ -123,12 +123,17 @@ def test_force_and_moment_balance(reference, pile, sliding):
     assert res.residual < 1e-10
 
 
-def test_dropping_a_loaded_contact_of_the_sparse_pile_is_a_mechanism(reference):
-    # the 60-disk pile has many disks with two contacts: dropping one leaves a disk on
-    # one oblique contact, which the load rolls off; this must raise, not return garbage
-    before = Frame.from_state(reference.stages["before"].state, 10.0)
+def test_a_disk_on_one_oblique_contact_is_a_mechanism():
+    # what dropping a loaded contact of a disk with two leaves: a disk on one oblique
+    # contact, which the load rolls off; this must raise, not return garbage
+    c, s = np.cos(np.pi / 4), np.sin(np.pi / 4)
+    pos = np.array([[0.05, R * (1 - 1e-4)], [0.05 + 2 * R * (1 - 1e-4) * c,
+                                              R * (1 - 1e-4) + 2 * R * (1 - 1e-4) * s]])
+    fn = LAW.kn * 1e-4 * R * np.ones(2)
+    before = Frame.from_arrays(0.2, pos, np.full(2, R), np.full(2, M), [0, 0], [1, -1],
+                               [[c, s], [0.0, -1.0]], fn, np.zeros(2), G)
     with pytest.raises(frozen.FrozenError, match="mechanism"):
-        frozen.solve(before, -1.0, LAW, tol=0.3, sliding="drop")
+        frozen.solve(before, -1.0, LAW)
 
 
 def test_after_frame_feeds_the_measurements(reference):

@@ -12,7 +12,8 @@ here, delete the ``*.nbi``/``*.nbc`` files under ``src/diskpile/__pycache__``.
 
 from __future__ import annotations
 
-from numba import njit
+from numba import njit, types
+from numba.extending import intrinsic
 
 #: LLVM fast-math flags: none. Even fused multiply-add contraction alone is applied
 #: differently to the serial and the multithreaded loops and breaks their bit-identical
@@ -23,3 +24,16 @@ FASTMATH = False
 def jit(parallel: bool = False):
     """``numba.njit`` with the project's options (cached, NumPy error model)."""
     return njit(cache=True, error_model="numpy", parallel=parallel, fastmath=FASTMATH)
+
+
+@intrinsic
+def fma(typingctx, a, b, c):
+    """``a * b + c`` rounded once (LLVM's ``llvm.fma``, one FMA instruction), inside numba
+    kernels only. Explicit rather than left to fast-math contraction, so every compiled
+    variant of a loop rounds the same way (and one instruction replaces two)."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        return builder.fma(*args)
+
+    return sig, codegen

@@ -98,6 +98,7 @@ class Engine:
         for name in ("image", "theta", "mass", "inertia"):
             setattr(self, "_" + name, np.array(getattr(state, name), copy=True))
         self._radius = np.array(state.radius, copy=True)
+        self._lim = kernel.overlap_limit(self._radius)
         # the packed records the kernels run on, and named views of their columns
         self._D = kernel.pack_disks(state.pos, state.vel, state.omega, state.radius,
                                     1.0 / self._mass, 1.0 / self._inertia)
@@ -159,14 +160,15 @@ class Engine:
         return kernel.advance(self._D, self._A, self._theta, self._mass, self._idx, self._xi,
                               self._fn, self._ft, self._xi_base, self._fn_base,
                               self._ft_base, self._ref, self._height, self._g, self._law, dt,
-                              0.5 * self.skin, nsteps, pending, self._nchunk() > 1)
+                              0.5 * self.skin, self._lim, nsteps, pending,
+                              self._nchunk() > 1)
 
     def _compute_forces(self):
         """Forces at the current state, springs and velocities unchanged (dt = 0)."""
         kernel.gravity_forces(self._A, self._mass, self._g)
         done, status, bad = self._advance(0, True, 0.0)
         if status == kernel.BAD:
-            self._blow_up(bad)
+            self._check_blow_up()
 
     # -- stepping -----------------------------------------------------------------------
     def set_gravity(self, g):
@@ -198,21 +200,32 @@ class Engine:
             if status == kernel.REBUILD:
                 self._rebuild()
             elif status == kernel.BAD:
-                self._blow_up(disk)
+                self._check_blow_up()
         return int(nsteps)
 
-    def _blow_up(self, disk):
-        where = f"at step {self._step} (t = {self._time:.6g} s), disk {disk}"
+    def _check_blow_up(self):
+        """After the kernel flagged a step: raise :class:`BlowUpError` when a velocity is
+        non-finite or an overlap exceeds MAX_OVERLAP of the smaller radius of its pair
+        (the kernel's test is a cheaper bound, so a flag may be a near miss: the run
+        then goes on)."""
+        bad_vel = ~(np.all(np.isfinite(self._vel), axis=1) & np.isfinite(self._omega))
         delta, base = overlaps(self.state())
-        pairs = self._pairs
-        mine = (pairs[:, 0] == disk) | (pairs[:, 1] == disk)
-        rmin = np.minimum(self._radius[pairs[:, 0]], self._radius[pairs[:, 1]])
-        worst = max(np.max(delta[mine] / rmin[mine], initial=0.0), base[disk] / self._radius[disk])
-        if not np.all(np.isfinite(self._vel[disk])) or not np.isfinite(self._omega[disk]):
+        i, j = self._pairs[:, 0], self._pairs[:, 1]
+        ratio = delta / np.minimum(self._radius[i], self._radius[j])
+        worst = np.zeros(len(self._radius))
+        np.maximum.at(worst, i, ratio)
+        np.maximum.at(worst, j, ratio)
+        worst = np.maximum(worst, base / self._radius)
+        if bad_vel.any():
+            disk = int(np.argmax(bad_vel))
             why = "non-finite velocity"
-        else:
-            why = (f"overlap {100 * worst:.3g} % of a radius exceeds "
+        elif worst.max(initial=0.0) > kernel.MAX_OVERLAP:
+            disk = int(np.argmax(worst))
+            why = (f"overlap {100 * worst[disk]:.3g} % of a radius exceeds "
                    f"{100 * kernel.MAX_OVERLAP:g} %")
+        else:
+            return
+        where = f"at step {self._step} (t = {self._time:.6g} s), disk {disk}"
         raise BlowUpError(f"{why} {where}: dt = {self.dt:.3g} s is likely too large for "
                           f"kn = {self.law.kn:.3g} N/m (or the stiffness too small for the "
                           f"load)")

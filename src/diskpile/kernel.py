@@ -32,7 +32,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import prange
 
-from ._jit import jit
+from ._jit import fma, jit
 
 #: status codes returned by the step loops
 OK, REBUILD, BAD = 0, 1, 2
@@ -55,15 +55,16 @@ def contact_law(delta, vn, vt, xi, eta_n, kn, kt, eta_t, mu, dt):
     Returns:
         (fn [N] >= 0, ft [N] on the first body along t, new xi [m]).
     """
-    fn = kn * delta + eta_n * vn
+    fn = fma(kn, delta, eta_n * vn)
     if fn < 0.0:
         fn = 0.0
-    xi_new = xi + vt * dt
-    ft = -kt * xi_new - eta_t * vt
+    xi_new = fma(vt, dt, xi)
+    ev = eta_t * vt
+    ft = fma(-kt, xi_new, -ev)
     cap = mu * fn
     if abs(ft) > cap:
         ft = math.copysign(cap, ft)
-        xi_new = -(ft + eta_t * vt) / kt
+        xi_new = -(ft + ev) / kt
     return fn, ft, xi_new
 
 
@@ -85,12 +86,13 @@ def pair_contact(dx, dy, d2, rs, gx0, gy0, w, mi, mj, xi, kn, kt, eta_c, eta_t, 
     inv_d = 1.0 / d
     nx = dx * inv_d
     ny = dy * inv_d
-    gx = gx0 - w * ny
-    gy = gy0 + w * nx
     eta_n = coef * math.sqrt(mi * mj / (mi + mj)) if coef > 0.0 else eta_c
-    fn, ft, xi_new = contact_law(rs - d, gx * nx + gy * ny, gy * nx - gx * ny, xi, eta_n,
-                                 kn, kt, eta_t, mu, dt)
-    return -fn * nx - ft * ny, -fn * ny + ft * nx, fn, ft, xi_new, rs - d
+    # the contact points move apart at g + w (-ny, nx): projected on n the spin drops out,
+    # projected on t = (-ny, nx) it adds w (|n| = 1)
+    fn, ft, xi_new = contact_law(rs - d, fma(gx0, nx, gy0 * ny),
+                                 fma(gy0, nx, fma(-gx0, ny, w)), xi, eta_n, kn, kt, eta_t,
+                                 mu, dt)
+    return -fma(fn, nx, ft * ny), fma(ft, nx, -fn * ny), fn, ft, xi_new, rs - d
 
 
 #: columns of the packed disk record ``D`` (N, 8): position, velocity, angular velocity,
@@ -163,8 +165,8 @@ def index(pairs, shift, width, height, n, nchunk) -> PairIndex:
 
 
 def _advance(D, A, theta, mass, pi, pj, row, psx, psy, xi, fn, ft, xi_base, fn_base,
-             ft_base, ref_pos, height, gravity, law, dt, half_skin, nsteps, forces_pending,
-             bounds, cross_start, cross, pfx, pfy, touch):
+             ft_base, ref_pos, height, gravity, law, dt, half_skin, lim, nsteps,
+             forces_pending, bounds, cross_start, cross, pfx, pfy, touch):
     """The step loop, written once and compiled twice (serially and multithreaded).
 
     ``D`` and ``A`` are the flattened records (see :data:`X`). Disks are split into
@@ -207,18 +209,18 @@ def _advance(D, A, theta, mass, pi, pj, row, psx, psy, xi, fn, ft, xi_base, fn_b
                     a = DISK_FIELDS * i
                     b = DISK_FIELDS * j
                     dx = D[b + X] + psx[p] - D[a + X]
-                    dy = D[b + Y] + psy[p] - D[a + Y]
+                    dy = D[b + Y] - D[a + Y] if has_base else D[b + Y] + psy[p] - D[a + Y]
                     ri = D[a + R]
                     rj = D[b + R]
                     rs = ri + rj
-                    d2 = dx * dx + dy * dy
+                    d2 = fma(dx, dx, dy * dy)
                     if not d2 < rs * rs:
                         xi[p] = fn[p] = ft[p] = 0.0
                         touch[p] = 0
                         continue
                     fx, fy, fn[p], f_t, xi[p], delta = pair_contact(
                         dx, dy, d2, rs, D[a + VX] - D[b + VX], D[a + VY] - D[b + VY],
-                        D[a + W] * ri + D[b + W] * rj, mass[i], mass[j], xi[p], kn, kt,
+                        fma(D[b + W], rj, D[a + W] * ri), mass[i], mass[j], xi[p], kn, kt,
                         eta_c, eta_t, mu, coef, dt)
                     ft[p] = f_t
                     pfx[p] = fx
@@ -226,8 +228,8 @@ def _advance(D, A, theta, mass, pi, pj, row, psx, psy, xi, fn, ft, xi_base, fn_b
                     c = FORCE_FIELDS * j
                     A[c + FX] -= fx
                     A[c + FY] -= fy
-                    A[c + TQ] += rj * f_t
-                    touch[p] = 2 if delta > MAX_OVERLAP * min(ri, rj) else 1
+                    A[c + TQ] = fma(rj, f_t, A[c + TQ])
+                    touch[p] = 2 if delta > lim else 1
             for t in prange(nchunk):
                 hi = bounds[t + 1]
                 first = n
@@ -245,31 +247,31 @@ def _advance(D, A, theta, mass, pi, pj, row, psx, psy, xi, fn, ft, xi_base, fn_b
                             if k != 0:
                                 fxi += pfx[p]
                                 fyi += pfy[p]
-                                tqi += ri * ft[p]
+                                tqi = fma(ri, ft[p], tqi)
                                 bad |= k == 2
                             continue
                         b = DISK_FIELDS * j
                         dx = D[b + X] + psx[p] - xi_
-                        dy = D[b + Y] + psy[p] - yi
+                        dy = D[b + Y] - yi if has_base else D[b + Y] + psy[p] - yi
                         rj = D[b + R]
                         rs = ri + rj
-                        d2 = dx * dx + dy * dy
+                        d2 = fma(dx, dx, dy * dy)
                         if not d2 < rs * rs:
                             xi[p] = fn[p] = ft[p] = 0.0
                             continue
                         fx, fy, fn[p], f_t, xi[p], delta = pair_contact(
                             dx, dy, d2, rs, vxi - D[b + VX], vyi - D[b + VY],
-                            wri + D[b + W] * rj, mi, mass[j], xi[p], kn, kt, eta_c, eta_t,
+                            fma(D[b + W], rj, wri), mi, mass[j], xi[p], kn, kt, eta_c, eta_t,
                             mu, coef, dt)
                         ft[p] = f_t
                         fxi += fx
                         fyi += fy
-                        tqi += ri * f_t
+                        tqi = fma(ri, f_t, tqi)
                         e = FORCE_FIELDS * j
                         A[e + FX] -= fx
                         A[e + FY] -= fy
-                        A[e + TQ] += rj * f_t
-                        bad |= delta > MAX_OVERLAP * min(ri, rj)
+                        A[e + TQ] = fma(rj, f_t, A[e + TQ])
+                        bad |= delta > lim
                     # the base (a wall at y = 0), after all pairs
                     delta = ri - yi
                     if has_base and delta > 0.0:
@@ -281,7 +283,7 @@ def _advance(D, A, theta, mass, pi, pj, row, psx, psy, xi, fn, ft, xi_base, fn_b
                         ft_base[i] = ftb
                         fxi += ftb
                         fyi += fnb
-                        tqi += ri * ftb
+                        tqi = fma(ri, ftb, tqi)
                         bad |= delta > MAX_OVERLAP * ri
                     else:
                         xi_base[i] = fn_base[i] = ft_base[i] = 0.0
@@ -289,9 +291,9 @@ def _advance(D, A, theta, mass, pi, pj, row, psx, psy, xi, fn, ft, xi_base, fn_b
                     A[c + FY] = fyi
                     A[c + TQ] = tqi
                     # closing half kick
-                    vx = vxi + half_dt * D[a + IM] * fxi
-                    vy = vyi + half_dt * D[a + IM] * fyi
-                    w = D[a + W] + half_dt * D[a + II] * tqi
+                    vx = fma(half_dt * D[a + IM], fxi, vxi)
+                    vy = fma(half_dt * D[a + IM], fyi, vyi)
+                    w = fma(half_dt * D[a + II], tqi, D[a + W])
                     D[a + VX] = vx
                     D[a + VY] = vy
                     D[a + W] = w
@@ -311,17 +313,17 @@ def _advance(D, A, theta, mass, pi, pj, row, psx, psy, xi, fn, ft, xi_base, fn_b
             for i in range(bounds[t], bounds[t + 1]):
                 a = DISK_FIELDS * i
                 c = FORCE_FIELDS * i
-                vx = D[a + VX] + half_dt * D[a + IM] * A[c + FX]
-                vy = D[a + VY] + half_dt * D[a + IM] * A[c + FY]
-                w = D[a + W] + half_dt * D[a + II] * A[c + TQ]
+                vx = fma(half_dt * D[a + IM], A[c + FX], D[a + VX])
+                vy = fma(half_dt * D[a + IM], A[c + FY], D[a + VY])
+                w = fma(half_dt * D[a + II], A[c + TQ], D[a + W])
                 D[a + VX] = vx
                 D[a + VY] = vy
                 D[a + W] = w
-                x = D[a + X] + dt * vx
-                y = D[a + Y] + dt * vy
+                x = fma(dt, vx, D[a + X])
+                y = fma(dt, vy, D[a + Y])
                 D[a + X] = x
                 D[a + Y] = y
-                theta[i] += dt * w
+                theta[i] = fma(dt, w, theta[i])
                 A[c + FX] = mass[i] * gx
                 A[c + FY] = mass[i] * gy
                 A[c + TQ] = 0.0
@@ -351,7 +353,7 @@ _advance_par = jit(parallel=True)(_variant(_advance, "_advance_par"))
 
 
 def advance(D, A, theta, mass, idx, xi, fn, ft, xi_base, fn_base, ft_base, ref_pos, height,
-            gravity, law, dt, half_skin, nsteps, forces_pending, parallel):
+            gravity, law, dt, half_skin, lim, nsteps, forces_pending, parallel):
     """Take up to ``nsteps`` velocity-Verlet steps.
 
     Args:
@@ -361,6 +363,7 @@ def advance(D, A, theta, mass, idx, xi, fn, ft, xi_base, fn_base, ft_base, ref_p
         idx: the :class:`PairIndex` of the neighbour list.
         xi, fn, ft; xi_base, fn_base, ft_base: pair and base springs [m] and forces [N].
         ref_pos: (N, 2) positions at the last build; half_skin: skin/2 [m].
+        lim: a pair overlap above this [m] is flagged (:func:`overlap_limit`).
         height (0: base at y = 0) [m], gravity (2,) [m/s^2], law (8,), dt [s]: as named.
         forces_pending: True when the last call returned REBUILD after its drift (the
             force registers then hold gravity), so the step must be finished (forces +
@@ -371,15 +374,23 @@ def advance(D, A, theta, mass, idx, xi, fn, ft, xi_base, fn_base, ft_base, ref_p
             threads even for serial runs, and they were seen to burn a second core.
 
     Returns:
-        (steps completed, status OK/REBUILD/BAD, the flagged disk for BAD or -1): BAD for
-        an overlap above MAX_OVERLAP of the smaller radius (flagging the pair's i) or a
-        non-finite velocity; the first such disk. On REBUILD the count excludes the step
+        (steps completed, status OK/REBUILD/BAD, the flagged disk for BAD or -1): BAD,
+        after the step is complete, for a pair overlap above ``lim`` (flagging the pair's
+        i), a base overlap above MAX_OVERLAP of the radius or a non-finite velocity; the
+        first such disk. On REBUILD the count excludes the step
         whose drift is done and whose forces are pending.
     """
     step_loop = _advance_par if parallel else _advance_serial
     return step_loop(D.reshape(-1), A.reshape(-1), theta, mass, *idx[:5], xi, fn, ft, xi_base,
-                     fn_base, ft_base, ref_pos, height, gravity, law, dt, half_skin, nsteps,
-                     forces_pending, *idx[5:])
+                     fn_base, ft_base, ref_pos, height, gravity, law, dt, half_skin, lim,
+                     nsteps, forces_pending, *idx[5:])
+
+
+def overlap_limit(radius) -> float:
+    """The pair overlap [m] the step loops flag: MAX_OVERLAP of the smallest radius, a
+    bound below MAX_OVERLAP of every pair's smaller radius that costs one comparison per
+    pair. A flag is a candidate: the caller checks the exact per-pair limit."""
+    return MAX_OVERLAP * float(np.min(radius)) if len(radius) else 0.0
 
 
 def gravity_forces(A, mass, gravity):
@@ -399,7 +410,8 @@ def compute_forces(pos, vel, omega, radius, mass, inertia, force, torque, pairs,
     chunks.
 
     Returns:
-        The first flagged disk (overlap over the limit or non-finite velocity), or -1.
+        The first flagged disk (an overlap over :func:`overlap_limit` or non-finite
+        velocity), or -1.
     """
     n = len(radius)
     D = pack_disks(pos, vel, omega, radius, 1.0 / mass, 1.0 / inertia)
@@ -407,8 +419,8 @@ def compute_forces(pos, vel, omega, radius, mass, inertia, force, torque, pairs,
     gravity_forces(A, mass, gravity)
     idx = index(pairs, shift, width, height, n, nchunk)
     done, status, disk = advance(D, A, np.zeros(n), mass, idx, xi, fn, ft, xi_base, fn_base,
-                                 ft_base, pos, height, gravity, law, dt, 0.0, 0, True,
-                                 nchunk > 1)
+                                 ft_base, pos, height, gravity, law, dt, 0.0,
+                                 overlap_limit(radius), 0, True, nchunk > 1)
     vel[:] = D[:, VX:VY + 1]
     omega[:] = D[:, W]
     force[:] = A[:, FX:FY + 1]
