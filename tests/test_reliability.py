@@ -1,13 +1,16 @@
 """Reliability under real faults: SIGKILL at seeded moments (deposition, relaxation,
-checkpoint writing) with bit-identical resumption, a file-size limit that makes writes
-fail (EFBIG), a read-only run folder, thread-count determinism, and the physical guards
-(not at rest, response not elastic) on the files and the command line."""
+checkpoint writing) with bit-identical resumption; writes that fail for real (a file-size
+limit: EFBIG; a small tmpfs: full, then read-only; a read-only folder) with one-line
+errors and the last good files kept; every file written through a temporary and a
+rename; the same run file with 1 and 2 threads; the physical guards (not at rest with its
+residuals, response not elastic) in the files and on the command line."""
 
 from __future__ import annotations
 
 import dataclasses
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -19,6 +22,7 @@ import numba
 import numpy as np
 import pytest
 
+import diskpile
 from diskpile import config
 from diskpile.cli.main import main
 from diskpile.io import load_run, write_run
@@ -31,6 +35,8 @@ from conftest import SMALL, assert_same_run, run_cli
 CHECKPOINT_EVERY = 10_000
 #: seconds of wall time a child gets, at most, after its last checkpoint before the kill
 KILL_WINDOW = 0.08
+
+
 @pytest.fixture(scope="module")
 def often(small_cfg, tmp_path_factory):
     """(config file, uninterrupted run file) of the 60-disk pile checkpointed often."""
@@ -41,12 +47,6 @@ def often(small_cfg, tmp_path_factory):
     run = Experiment(config.load(toml), folder / "ref", quiet=True).run().run
     assert run.status == "complete"
     return toml, run.path
-
-
-def spawn(toml, out, **kwargs):
-    return subprocess.Popen([sys.executable, "-m", "diskpile.cli.main", "run", str(toml),
-                             "--out", str(out), "--quiet"], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True, **kwargs)
 
 
 def _stamp(path: Path):
@@ -77,7 +77,9 @@ def kill_once(toml, out, target: str, mode: str, delay: float):
     run_file = out / "run.h5"
     order = (*STAGES, None)
     stamp = _stamp(run_file)
-    proc = spawn(toml, out)
+    proc = subprocess.Popen([sys.executable, "-m", "diskpile.cli.main", "run", str(toml),
+                             "--out", str(out), "--quiet"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
     tmp = out / f".run.h5.tmp{proc.pid}"
     deadline = time.monotonic() + 60
     reached = mode == "start"
@@ -140,6 +142,28 @@ def test_sigkill_at_seeded_moments_then_resume_is_bit_identical(often, tmp_path)
     assert stages.count("deposit") >= 3, kills
     assert sum(s in ("relax", "relax_after") for s in stages) >= 6, kills
     assert sum(w for _, _, w in kills) >= 3, kills
+
+
+#: every direct write in the package: the atomic helpers themselves, the figures' temporary
+#: files (renamed into place) and the run folder's lock (no content)
+DIRECT_WRITES = re.compile(r"\.write_text\(|\.write_bytes\(|savefig\(|to_csv\(|np\.save|"
+                           r"\b(open|h5py\.File)\([^)]*[\"'](?:[wax]|rb?\+)[b+]*[\"']")
+ALLOWED_WRITES = {("io.py", "open(tmp, "), ("io.py", "backing_store=False"),
+                  ("report/figures.py", "fig.savefig(tmp, "),
+                  ("protocol.py", "self.fh = open(self.path, ")}
+
+
+def test_every_file_is_written_through_a_temporary_and_a_rename():
+    package = Path(diskpile.__file__).parent
+    found = set()
+    for src in sorted(package.rglob("*.py")):
+        rel = src.relative_to(package).as_posix()
+        for line in src.read_text().splitlines():
+            if DIRECT_WRITES.search(line):
+                match = [a for f, a in ALLOWED_WRITES if f == rel and a in line]
+                assert match, f"{rel}: a direct write: {line.strip()}"
+                found.add((rel, match[0]))
+    assert found == ALLOWED_WRITES
 
 
 def limited_cli(max_bytes: int, *args):
