@@ -15,8 +15,8 @@ allows up to 1/20 of the shortest contact, 1.37e-5 s) and the rest checks come e
 ``configs/paper.toml``. The run is resumable in the sense of ``diskpile run``: a finished
 run in ``--out`` is reused and only analysed again.
 
-Printed: wall and simulated time per stage, LAMMPS steps per second and atom-steps per
-second, the largest resident memory of a LAMMPS rank, and the analysis time.
+Printed: wall and simulated time per stage, LAMMPS steps per second, atom-steps per second
+of the relaxations, the largest resident memory of a LAMMPS rank, and the analysis time.
 """
 
 from __future__ import annotations
@@ -69,6 +69,7 @@ def main(argv=None):
     run = LammpsExperiment(cfg, args.out, np_=args.np, command=args.lammps_command).run().run
     wall = time.perf_counter() - t0
     res = run.progress["results"]
+    rest = ("relax", "relax_after")
     steps = sum(r["steps"] for r in res.values())
     lammps_wall = sum(r["wall_time"] for r in res.values())
     # the largest child (a LAMMPS rank); 0 when a finished run was only read back
@@ -77,7 +78,9 @@ def main(argv=None):
            "check_every": cfg.relax.check_every, "width_dmax": cfg.box.width_dmax,
            "steps": steps, "wall_s": wall, "lammps_wall_s": lammps_wall,
            "steps_per_s": steps / lammps_wall if lammps_wall else None,
-           "atom_steps_per_s": args.n * steps / lammps_wall if lammps_wall else None,
+           # the relaxations move all n disks (deposition has fewer on average)
+           "relax_atom_steps_per_s": args.n * sum(res[k]["steps"] for k in rest if k in res)
+           / max(sum(res[k]["wall_time"] for k in rest if k in res), 1e-9),
            "max_rank_rss_mib": rss or None,
            "stages": {k: {"sim_time_s": r["sim_time"], "wall_s": r["wall_time"],
                           "steps": r["steps"], "status": r["status"]}
