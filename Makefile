@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: test bench reproduce reproduce-ensemble clean venv
+.PHONY: test bench bench-peers reproduce reproduce-ensemble clean venv
 
 venv: $(STAMP)
 
@@ -19,6 +19,10 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/engine.py --write BENCHMARKS.md
+
+# diskpile against LAMMPS and YADE on the same pile (YADE: apt-get install yade)
+bench-peers: $(STAMP)
+	$(BIN)/python benchmarks/peers/run.py --write BENCHMARKS.md
 
 reproduce: $(STAMP)
 	$(BIN)/diskpile run configs/paper.toml --out results/paper

@@ -1,0 +1,100 @@
+"""The pile on LAMMPS (``pair_style granular``, 2D): one preparation, then timed runs.
+
+LAMMPS cannot load contact history from a data file, so :func:`prepare` writes the pile's
+positions (velocities and springs zero) with :class:`diskpile.lammps.Deck` (its data file,
+atom types and per-type masses, and its ``pair_coeff`` / ``wall/gran`` arguments of the
+Table-1 law), lets LAMMPS settle it back to rest at a 10x larger dt with a viscous drag
+(``fix viscous``), then without, and writes a restart file: that keeps the pair and base
+spring history. Every timed run (:func:`run`) reads the restart on 1 or more ranks, runs a
+warm-up at the benchmark dt, prints the at-rest check, and runs the timed steps; the time
+is LAMMPS's own "Loop time" of that last ``run``.
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+from pathlib import Path
+
+from common import DT, G, PeerError, Result, config_for
+
+from diskpile.config import RunConfig
+from diskpile.lammps import Deck, command_line
+
+RELAX_DT = 3.16e-6
+#: steps at RELAX_DT with the drag, then without; the drag [kg/s] (about critical for
+#: the slowest pile modes, ~400 rad/s, of a 3.2e-4 kg disk)
+RELAX_DRAG_STEPS, RELAX_FREE_STEPS, DRAG = 20_000, 10_000, 0.25
+RESTART = "relaxed.restart"
+LOOP = re.compile(r"^Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps", re.MULTILINE)
+CHECK = re.compile(r"^@check (\S+) (\S+) (\S+)", re.MULTILINE)
+
+
+def _physics(deck: Deck, cfg: RunConfig, dt: float) -> list[str]:
+    """Law, neighbour list, base, gravity and integrator (after read_data/read_restart:
+    a restart restores the pair and wall springs into the pair style and fix re-made
+    under the same names)."""
+    return [
+        "pair_style granular", f"pair_coeff * * {deck.pair}", "comm_modify vel yes",
+        f"neighbor {cfg.skin!r} bin", "neigh_modify delay 0 every 1 check yes",
+        f"timestep {dt!r}",
+        f"fix base all wall/gran granular {deck.wall} yplane 0.0 NULL contacts",
+        f"fix grav all gravity {G!r} vector 0 -1 0",
+        "fix nve all nve/sphere disc", "fix 2d all enforce2d",
+    ]
+
+
+def _lmp(folder: Path, deck_name: str, ranks: int, timeout: float) -> str:
+    cmd = command_line(ranks) + ["-in", deck_name, "-log", "none",
+                                 "-nonbuf"]
+    try:
+        out = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, check=False,
+                             timeout=timeout)
+    except subprocess.TimeoutExpired:
+        raise PeerError(f"LAMMPS ran past {timeout:.0f} s in {folder}") from None
+    if out.returncode != 0:
+        err = [ln for ln in (out.stdout + out.stderr).splitlines() if "ERROR" in ln]
+        tail = err or (out.stdout + out.stderr).strip().splitlines()[-3:]
+        raise PeerError(f"LAMMPS failed (exit {out.returncode}): {' | '.join(tail)}")
+    return out.stdout
+
+
+def prepare(st, folder: Path, timeout: float = 3600.0) -> tuple[Path, Deck, RunConfig]:
+    """Write the pile, settle it on LAMMPS and write the restart; returns what
+    :func:`run` takes."""
+    folder.mkdir(parents=True, exist_ok=True)
+    cfg = config_for(st)
+    start = st.replace(vel=st.vel * 0.0, omega=st.omega * 0.0)
+    deck = Deck(cfg, folder, ("relax",), start=start)
+    deck.write()  # start.data (and the protocol deck, unused here)
+    lines = ["units si", "dimension 2", "atom_style sphere", "boundary p fm p",
+             "processors * 1 1", "read_data start.data", *deck.types.set_masses(),
+             *_physics(deck, cfg, RELAX_DT),
+             f"fix drag all viscous {DRAG!r}", "thermo 0", f"run {RELAX_DRAG_STEPS}",
+             "unfix drag", f"run {RELAX_FREE_STEPS}", f"write_restart {RESTART}"]
+    (folder / "in.prepare").write_text("\n".join(lines) + "\n")
+    _lmp(folder, "in.prepare", 1, timeout)
+    return folder, deck, cfg
+
+
+def run(prep, cores: int, warmup: int, steps: int) -> Result:
+    """One timed run of ``steps`` steps on ``cores`` MPI ranks."""
+    folder, deck, cfg = prep
+    lines = ["processors * 1 1", f"read_restart {RESTART}", *_physics(deck, cfg, DT),
+             "compute cn all contact/atom",
+             "variable w atom mass*" + repr(G),
+             "compute sums all reduce sum c_cn f_base[1] f_base[3] v_w",
+             "thermo_style custom step c_sums[1] c_sums[2] c_sums[3] c_sums[4]",
+             f"thermo {warmup}", f"run {warmup}",
+             'print "@check $(c_sums[1]/2+c_sums[2]) $(c_sums[3]:%.17g) $(c_sums[4]:%.17g)"',
+             f"thermo {steps}", f"run {steps}"]
+    name = f"in.run{cores}"
+    (folder / name).write_text("\n".join(lines) + "\n")
+    out = _lmp(folder, name, cores, timeout=600.0 + steps * len(deck.start.radius) / 1e5)
+    loops, check = LOOP.findall(out), CHECK.search(out)
+    if len(loops) != 2 or check is None or int(loops[-1][2]) != steps:
+        raise PeerError(f"LAMMPS output without the check or loop times in {folder}")
+    contacts, base, weight = (float(v) for v in check.groups())
+    return Result(wall=float(loops[-1][0]), base=base, weight=weight,
+                  contacts=round(contacts))
+

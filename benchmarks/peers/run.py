@@ -1,0 +1,282 @@
+"""diskpile against LAMMPS and YADE: the same static pile, stepped side by side.
+
+Run from the repository root (``make bench-peers`` does the full run and writes
+BENCHMARKS.md)::
+
+    .venv/bin/python benchmarks/peers/run.py                            # print the table
+    .venv/bin/python benchmarks/peers/run.py --write BENCHMARKS.md        # and record it
+    .venv/bin/python benchmarks/peers/run.py --sizes 495 --steps 2000 --reps 2   # smoke
+    .venv/bin/python benchmarks/peers/run.py --paper --write BENCHMARKS.md  # item 2
+
+The settled 495- and 10,000-disk piles of ``benchmarks/engine.py`` (cached under
+``benchmarks/.cache/``) are stepped at dt = 3.16e-7 s with the Table-1 law (kn 1.27e4 N/m,
+kt 2.54e3 N/m, eta_n = eta_t = 1 kg/s, mu = mu_base = 0.4), masses of 6 mm disks of
+density 1060, I = m r^2 / 2, g = 10, periodic in x, flat base at y = 0, on
+
+* diskpile: ``Engine.step`` (``native.py``), 1 or 2 threads;
+* LAMMPS: ``pair_style granular`` hooke / linear_history / damping velocity, ``fix
+  wall/gran``, ``fix nve/sphere disc``, 2D (``lmp_peer.py``), 1 or 2 MPI ranks;
+* YADE: spheres with ``blockedDOFs='zXY'``, ``ViscElMat`` with explicit kn, ks, cn, cs,
+  ``NewtonIntegrator(damping=0)``, a periodic cell (``yade_peer.py``, ``yade_script.py``),
+  1 or 2 OpenMP threads.
+
+Each run has a warm-up at the benchmark dt, then the at-rest check (vertical base reaction
+= weight within 1e-3, the same touching contacts as diskpile's pile within 1 %), then the
+timed steps (only those: LAMMPS's "Loop time" of the last ``run``, YADE's
+``O.run(N, True)``, diskpile's ``Engine.step(N)``). The engines alternate run by run
+(A B C A B C ...); medians over the repetitions. A peer that is missing, fails or fails
+the check is reported with the reason, never left out.
+
+``--paper`` times the whole protocol of a config (``diskpile run CONFIG`` against
+``diskpile run CONFIG --backend lammps``) instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime
+import os
+import platform
+import re
+import shlex
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import lmp_peer
+import native
+import numpy as np
+import yade_peer
+from common import DT, PeerError
+from engine import machine, pile, pile_facts, write_section
+
+from diskpile import config
+from diskpile.lammps import LammpsError, command_line
+
+ROOT = Path(__file__).resolve().parents[2]
+ENGINES = {"diskpile": native, "LAMMPS": lmp_peer, "YADE": yade_peer}
+DEFAULT_STEPS = {495: 20_000, 10_000: 1_000}
+#: at-rest check: |base reaction / weight - 1| and contacts relative to diskpile's pile
+REST_BASE, REST_CONTACTS = 1e-3, 0.01
+START, END = "<!-- bench:peers:start -->", "<!-- bench:peers:end -->"
+PAPER_START, PAPER_END = "<!-- bench:peers-paper:start -->", "<!-- bench:peers-paper:end -->"
+
+
+def log(msg):
+    print(msg, file=sys.stderr, flush=True)
+
+
+def load() -> str:
+    return f"{os.getloadavg()[0]:.1f}"
+
+
+def versions() -> dict:
+    """Engine versions (a missing engine: its absence)."""
+    out = {"diskpile": f"numba engine, Python {platform.python_version()}"}
+    try:
+        text = subprocess.run([command_line(1)[-1], "-h"], capture_output=True, text=True,
+                              check=False, timeout=60).stdout
+        m = re.search(r"Large-scale Atomic/Molecular Massively Parallel Simulator - (.+)",
+                      text)
+        out["LAMMPS"] = m.group(1).strip() if m else "version unknown"
+    except (OSError, subprocess.SubprocessError, LammpsError) as err:
+        out["LAMMPS"] = f"not available ({err})"
+    try:
+        text = subprocess.run(["yade", "--version"], capture_output=True, text=True,
+                              check=False, stdin=subprocess.DEVNULL, timeout=60).stdout
+        m = re.search(r"Yade version:\s*(\S+)", text)
+        out["YADE"] = m.group(1) if m else "version unknown"
+    except (OSError, subprocess.SubprocessError) as err:
+        out["YADE"] = f"not available ({err})"
+    return out
+
+
+def at_rest(r, contacts: int) -> str | None:
+    """Why a run's check fails, or None."""
+    rel = r.base / r.weight - 1.0
+    if abs(rel) > REST_BASE or abs(r.contacts - contacts) > REST_CONTACTS * contacts:
+        return (f"not the same pile at rest: base reaction / weight - 1 = {rel:.1e}, "
+                f"{r.contacts} contacts (diskpile's pile: {contacts})")
+    return None
+
+
+def bench(n: int, steps: int, warmup: int, cores_list, reps: int, engines, work: Path):
+    """{(engine, cores): {"runs": [Result], "error": str | None}} for one pile."""
+    st = pile(n, log)
+    contacts = pile_facts(st)["contacts"]
+    preps, out = {}, {}
+    for name in engines:
+        t0 = time.perf_counter()
+        error = None
+        try:
+            preps[name] = ENGINES[name].prepare(st, work / f"{name}_{n}")
+            log(f"  {name}: {n}-disk pile prepared in {time.perf_counter() - t0:.1f} s")
+        except (PeerError, OSError) as err:
+            error = str(err)
+            log(f"  {name}: {err}")
+        for c in cores_list:
+            out[name, c] = {"runs": [], "error": error}
+    for rep in range(reps):
+        for c in cores_list:
+            for name in engines:
+                cell = out[name, c]
+                if cell["error"]:
+                    continue
+                try:
+                    r = ENGINES[name].run(preps[name], c, warmup, steps)
+                except (PeerError, OSError) as err:
+                    cell["error"] = str(err)
+                    log(f"  {name}, {c} cores: {err}")
+                    continue
+                cell["runs"].append(r)
+                bad = at_rest(r, contacts)
+                log(f"  rep {rep + 1}/{reps}, {n} disks, {c} cores, {name}: {r.wall:.3f} s, "
+                    f"{n * steps / r.wall / 1e6:.2f} M p-steps/s; at rest: base/weight-1 "
+                    f"{r.base / r.weight - 1:+.1e}, {r.contacts} contacts"
+                    + (f" -- {bad}" if bad else ""))
+                if bad:
+                    cell["error"] = bad
+    return st, contacts, out
+
+
+def table(results, steps_of) -> list[str]:
+    lines = [("| disks (contacts) | cores | engine | at rest: base/weight - 1, contacts "
+              "| wall [s] (steps) | M particle-steps/s, median (min - max) "
+              "| diskpile / engine |"),
+             "|---|---|---|---|---|---|---|"]
+    for n, (contacts, res) in results.items():
+        steps = steps_of[n]
+        med = {}
+        for (name, c), cell in res.items():
+            if cell["runs"] and not cell["error"]:
+                med[name, c] = float(np.median([n * steps / r.wall for r in cell["runs"]]))
+        order = sorted(res.items(), key=lambda kv: (kv[0][1], list(ENGINES).index(kv[0][0])))
+        for (name, c), cell in order:
+            runs = cell["runs"]
+            rest = (f"{runs[0].base / runs[0].weight - 1:+.1e}, {runs[0].contacts}"
+                    if runs else "-")
+            if cell["error"]:
+                lines.append(f"| {n} ({contacts}) | {c} | {name} | {rest} | - | "
+                             f"**failed**: {cell['error']} | - |")
+                continue
+            rates = [n * steps / r.wall for r in runs]
+            wall = float(np.median([r.wall for r in runs]))
+            ratio = (f"**{med['diskpile', c] / med[name, c]:.1f}x**"
+                     if name != "diskpile" and ("diskpile", c) in med else "")
+            lines.append(f"| {n} ({contacts}) | {c} | {name} | {rest} | {wall:.3g} "
+                         f"({steps:,}) | **{med[name, c] / 1e6:.2f}** ({min(rates) / 1e6:.2f} "
+                         f"- {max(rates) / 1e6:.2f}) | {ratio} |")
+    return lines
+
+
+def header(title: str, command: str, loads) -> list[str]:
+    return [f"## {title}", "", f"- command: `{command}`",
+            f"- date: {datetime.date.today().isoformat()}",
+            (f"- machine: {machine()}; load average (1 min) {loads[0]} at the start, "
+            f"{loads[1]} at the end")]
+
+
+def static(args, command: str) -> str:
+    steps_of = dict(zip(args.sizes, args.steps)) if args.steps else DEFAULT_STEPS
+    warmup_of = {n: args.warmup or max(200, steps_of[n] // 10) for n in args.sizes}
+    results, loads = {}, [load()]
+    with tempfile.TemporaryDirectory(prefix="peers-") as tmp:
+        for n in args.sizes:
+            log(f"{n} disks: {steps_of[n]} steps after {warmup_of[n]} warm-up, "
+                f"{args.reps} reps, cores {args.cores}, {', '.join(args.engines)}")
+            _, contacts, res = bench(n, steps_of[n], warmup_of[n], args.cores, args.reps,
+                                     args.engines, Path(tmp))
+            results[n] = (contacts, res)
+    loads.append(load())
+    ver = versions()
+    lines = [START, *header("diskpile against LAMMPS and YADE: the same static pile "
+                            "(`benchmarks/peers/run.py`)", command, loads),
+             "- engines: " + "; ".join(f"{k}: {ver[k]}" for k in args.engines),
+             f"- dt = {DT:g} s, Table-1 law; medians of {args.reps} repetitions, engines "
+             "alternating (A B C A B C ...); warm-up "
+             + ", ".join(f"{warmup_of[n]:,}" for n in args.sizes) + " steps; cores = "
+             "diskpile threads, LAMMPS MPI ranks, YADE OpenMP threads",
+             ("- at rest: after the warm-up, the vertical base reaction / total weight - 1 "
+             f"(limit {REST_BASE:g}) and the touching contacts, base included (limit "
+             f"{REST_CONTACTS:.0%} of diskpile's pile), first repetition"), "",
+             *table(results, steps_of), "",
+             ("The same pile: diskpile and YADE step the cached pile with its springs (YADE's "
+             "elastic shear forces set from them); LAMMPS cannot load springs, so it settles "
+             "the same positions back to rest itself (`lmp_peer.py`) and steps its restart. "
+             "Residual differences of the laws: `docs/performance.md`."), END]
+    return "\n".join(lines)
+
+
+def paper(args, command: str) -> str:
+    """The whole protocol of ``args.paper_config`` on diskpile and on the LAMMPS backend."""
+    cfg = config.load(args.paper_config)
+    if args.paper_dt:
+        cfg = dataclasses.replace(cfg, integration=dataclasses.replace(cfg.integration,
+                                                                       dt=args.paper_dt))
+    loads, rows = [load()], []
+    with tempfile.TemporaryDirectory(prefix="peers-paper-") as tmp:
+        path = Path(tmp) / "config.toml"
+        path.write_text(config.dumps(cfg))
+        exe = Path(sys.executable).parent / "diskpile"
+        for name, extra in (("diskpile", []), ("LAMMPS backend", ["--backend", "lammps",
+                                                                   "--np", "1"])):
+            cmd = [str(exe), "run", str(path), "--out", str(Path(tmp) / name.split()[0]),
+                   "--quiet", *extra]
+            log(f"  {name}: {shlex.join(cmd)}")
+            t0 = time.perf_counter()
+            p = subprocess.run(cmd, capture_output=True, text=True, check=False)
+            wall = time.perf_counter() - t0
+            status = "at rest" if p.returncode == 0 else (
+                "not at rest" if p.returncode == 1 else
+                f"**failed** (exit {p.returncode}): {(p.stdout + p.stderr).strip()[-300:]}")
+            log(f"  {name}: {wall:.1f} s, {status}")
+            rows.append((name, wall, status))
+    loads.append(load())
+    ratio = rows[1][1] / rows[0][1]
+    lines = [PAPER_START, *header("The whole paper protocol: diskpile against its LAMMPS "
+                                  "backend (`benchmarks/peers/run.py --paper`)", command,
+                                  loads),
+             (f"- config: `{args.paper_config}`, dt = {cfg.integration.dt:g} s, seed "
+             f"{cfg.seed}, {cfg.particles.n} disks; 1 thread / 1 MPI rank; wall time of "
+             "`diskpile run` end to end (deposit, relax, perturb, relax again)"), "",
+             "| engine | wall [s] | status |", "|---|---|---|",
+             *[f"| {name} | {wall:.1f} | {status} |" for name, wall, status in rows], "",
+             (f"LAMMPS / diskpile: **{ratio:.1f}x** (the two piles differ: deposition is "
+             "chaotic, docs/lammps.md)."), PAPER_END]
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--write", metavar="FILE", help="write/replace the section in FILE")
+    ap.add_argument("--sizes", type=int, nargs="+", default=list(DEFAULT_STEPS),
+                    choices=list(DEFAULT_STEPS))
+    ap.add_argument("--steps", type=int, nargs="+",
+                    help="timed steps, one per size (default 20,000 at 495, 1,000 at 10,000)")
+    ap.add_argument("--warmup", type=int, help="warm-up steps (default steps/10, >= 200)")
+    ap.add_argument("--reps", type=int, default=5)
+    ap.add_argument("--cores", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--engines", nargs="+", default=list(ENGINES), choices=list(ENGINES))
+    ap.add_argument("--paper", action="store_true",
+                    help="time the whole protocol instead (diskpile vs --backend lammps)")
+    ap.add_argument("--paper-config", default="configs/paper.toml")
+    ap.add_argument("--paper-dt", type=float, help="override integration.dt (a quick check)")
+    args = ap.parse_args(argv)
+    if args.steps and len(args.steps) != len(args.sizes):
+        ap.error("--steps takes one value per size")
+    if "diskpile" not in args.engines:
+        ap.error("--engines must include diskpile (the reference of the check and ratios)")
+    command = shlex.join([os.path.relpath(sys.executable) if sys.executable.startswith(
+        str(ROOT)) else sys.executable, os.path.relpath(__file__), *sys.argv[1:]])
+    text = paper(args, command) if args.paper else static(args, command)
+    print(text)
+    if args.write:
+        start, end = (PAPER_START, PAPER_END) if args.paper else (START, END)
+        write_section(Path(args.write), text, start, end)
+
+
+if __name__ == "__main__":
+    main()
