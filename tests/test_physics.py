@@ -231,6 +231,30 @@ def test_blow_up_names_step_and_disk():
         eng.step(100_000)
 
 
+def test_non_finite_values_stop_the_run_naming_the_disk():
+    st = disks(Box(0.1), [[0.02, 0.05], [0.06, 0.05]], [R8, R8], AREAL,
+               vel=[[0.0, 0.0], [np.nan, 0.0]])
+    eng = Engine(st, ContactLaw(), dt=DT, gravity=G)
+    with pytest.raises(BlowUpError, match=r"non-finite .* at step \d+ .*disk 1"):
+        eng.step(10)
+
+
+@pytest.mark.parametrize("overlap, fails", [(0.0485, False), (0.0505, True)])
+def test_overlap_limit_is_per_pair(overlap, fails):
+    """The step loops flag any overlap above 5 % of the smallest radius in the pile; the
+    engine then applies the exact rule (5 % of the pair's smaller radius): two large disks
+    pressed 4.85 % of R8 together (above 5 % of R76) go on, 5.05 % stops."""
+    d = 2 * R8 * (1 - overlap / 2)
+    st = disks(Box(0.1), [[0.03, 0.05], [0.03 + d, 0.05], [0.08, 0.02]], [R8, R8, R76],
+               AREAL)
+    assert overlap * R8 > 0.05 * R76
+    if fails:
+        with pytest.raises(BlowUpError, match=r"overlap 5.05 % .*disk [01]"):
+            Engine(st, ContactLaw(eta_n=0.0), dt=DT, gravity=(0.0, 0.0)).step(5)
+    else:
+        assert Engine(st, ContactLaw(eta_n=0.0), dt=DT, gravity=(0.0, 0.0)).step(5) == 5
+
+
 def test_skin_does_not_change_the_trajectory(rng):
     """The neighbour list only decides which pairs are examined: the same pile stepped
     with a tiny skin (many rebuilds) and a wide one gives the same trajectory."""

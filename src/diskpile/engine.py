@@ -198,17 +198,25 @@ class Engine:
             self._time += done * self.dt
             self._pending = status == kernel.REBUILD
             if status == kernel.REBUILD:
+                self._check_finite()
                 self._rebuild()
             elif status == kernel.BAD:
                 self._check_blow_up()
+        self._check_finite()
         return int(nsteps)
+
+    def _check_finite(self):
+        """Raise :class:`BlowUpError` when a position or velocity is not finite (the step
+        loops leave this test to the rebuild a NaN position always asks for)."""
+        if not np.isfinite(self._D[:, :kernel.W + 1]).all():
+            self._check_blow_up()
 
     def _check_blow_up(self):
         """After the kernel flagged a step: raise :class:`BlowUpError` when a velocity is
         non-finite or an overlap exceeds MAX_OVERLAP of the smaller radius of its pair
         (the kernel's test is a cheaper bound, so a flag may be a near miss: the run
         then goes on)."""
-        bad_vel = ~(np.all(np.isfinite(self._vel), axis=1) & np.isfinite(self._omega))
+        bad_vel = ~np.all(np.isfinite(self._D[:, :kernel.W + 1]), axis=1)
         delta, base = overlaps(self.state())
         i, j = self._pairs[:, 0], self._pairs[:, 1]
         ratio = delta / np.minimum(self._radius[i], self._radius[j])
@@ -218,7 +226,7 @@ class Engine:
         worst = np.maximum(worst, base / self._radius)
         if bad_vel.any():
             disk = int(np.argmax(bad_vel))
-            why = "non-finite velocity"
+            why = "non-finite position or velocity"
         elif worst.max(initial=0.0) > kernel.MAX_OVERLAP:
             disk = int(np.argmax(worst))
             why = (f"overlap {100 * worst[disk]:.3g} % of a radius exceeds "

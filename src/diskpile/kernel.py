@@ -122,6 +122,8 @@ class PairIndex(NamedTuple):
     Attributes:
         pi, pj: (P,) uint32 disks of each pair, i < j, sorted by (i, j).
         row: (N+1,) uint64, the first pair of each disk i.
+        split: (N,) uint64, the first pair of row i whose j lies beyond i's chunk (the
+            cross pairs, computed per chunk beforehand; row[i+1] when serial).
         psx, psy: (P,) image offsets shift * period [m] added to x_j, y_j.
         bounds: (nchunk+1,) uint32 disk chunks; cross_start (nchunk+1,), cross (C,)
             uint64: the cross-chunk pairs of each chunk (:func:`chunks`).
@@ -134,6 +136,7 @@ class PairIndex(NamedTuple):
     pi: np.ndarray
     pj: np.ndarray
     row: np.ndarray
+    split: np.ndarray
     psx: np.ndarray
     psy: np.ndarray
     bounds: np.ndarray
@@ -156,15 +159,19 @@ def index(pairs, shift, width, height, n, nchunk) -> PairIndex:
     row = np.searchsorted(pairs[:, 0], np.arange(n + 1))
     bounds, cross_start, cross = chunks(pairs, row, nchunk)
     npairs = len(pairs)
+    owner = np.repeat(np.arange(nchunk), np.diff(bounds))
+    inside = pairs[:, 1] < bounds[owner[pairs[:, 0]] + 1]   # a prefix of each row
+    split = row[:-1] + np.bincount(pairs[inside, 0], minlength=n)
     return PairIndex(np.ascontiguousarray(pairs[:, 0], dtype=np.uint32),
                      np.ascontiguousarray(pairs[:, 1], dtype=np.uint32),
-                     row.astype(np.uint64), shift[:, 0] * float(width),
+                     row.astype(np.uint64), split.astype(np.uint64),
+                     shift[:, 0] * float(width),
                      shift[:, 1] * float(height), bounds.astype(np.uint32),
                      cross_start.astype(np.uint64), cross.astype(np.uint64),
                      np.zeros(npairs), np.zeros(npairs), np.zeros(npairs, np.int8))
 
 
-def _advance(D, A, theta, mass, pi, pj, row, psx, psy, xi, fn, ft, xi_base, fn_base,
+def _advance(D, A, theta, mass, pi, pj, row, split, psx, psy, xi, fn, ft, xi_base, fn_base,
              ft_base, ref_pos, height, gravity, law, dt, half_skin, lim, nsteps,
              forces_pending, bounds, cross_start, cross, pfx, pfy, touch):
     """The step loop, written once and compiled twice (serially and multithreaded).
@@ -179,8 +186,8 @@ def _advance(D, A, theta, mass, pi, pj, row, psx, psy, xi, fn, ft, xi_base, fn_b
        chunk, j in chunk t, in list order): each is computed once here, its force applied
        to j, and stored in (pfx, pfy, touch) for i;
     3. the rows of the (i, j)-sorted list of the chunk's disks in order: each pair's force
-       summed into i's registers and scattered onto j (pairs with j beyond the chunk come
-       from step 2); once its row is done a disk's force is complete (its lower pairs came
+       summed into i's registers and scattered onto j (the pairs with j beyond the chunk,
+       the tail ``split[i]:row[i+1]`` of each row, come from step 2); once its row is done a disk's force is complete (its lower pairs came
        earlier), so its base contact and closing half kick follow at once.
 
     So every disk sums gravity, its pairs in list order, then the base, whatever the
@@ -240,16 +247,8 @@ def _advance(D, A, theta, mass, pi, pj, row, psx, psy, xi, fn, ft, xi_base, fn_b
                     vxi, vyi, wri = D[a + VX], D[a + VY], D[a + W] * ri
                     fxi, fyi, tqi = A[c + FX], A[c + FY], A[c + TQ]
                     bad = False
-                    for p in range(row[i], row[i + 1]):
+                    for p in range(row[i], split[i]):
                         j = pj[p]
-                        if j >= hi:
-                            k = touch[p]
-                            if k != 0:
-                                fxi += pfx[p]
-                                fyi += pfy[p]
-                                tqi = fma(ri, ft[p], tqi)
-                                bad |= k == 2
-                            continue
                         b = DISK_FIELDS * j
                         dx = D[b + X] + psx[p] - xi_
                         dy = D[b + Y] - yi if has_base else D[b + Y] + psy[p] - yi
@@ -272,6 +271,13 @@ def _advance(D, A, theta, mass, pi, pj, row, psx, psy, xi, fn, ft, xi_base, fn_b
                         A[e + FY] -= fy
                         A[e + TQ] = fma(rj, f_t, A[e + TQ])
                         bad |= delta > lim
+                    for p in range(split[i], row[i + 1]):   # j beyond the chunk
+                        k = touch[p]
+                        if k != 0:
+                            fxi += pfx[p]
+                            fyi += pfy[p]
+                            tqi = fma(ri, ft[p], tqi)
+                            bad |= k == 2
                     # the base (a wall at y = 0), after all pairs
                     delta = ri - yi
                     if has_base and delta > 0.0:
@@ -297,7 +303,6 @@ def _advance(D, A, theta, mass, pi, pj, row, psx, psy, xi, fn, ft, xi_base, fn_b
                     D[a + VX] = vx
                     D[a + VY] = vy
                     D[a + W] = w
-                    bad |= not abs(vx) + abs(vy) + abs(w) < np.inf
                     if bad and first == n:
                         first = i
                 flag[t] = first
@@ -329,7 +334,9 @@ def _advance(D, A, theta, mass, pi, pj, row, psx, psy, xi, fn, ft, xi_base, fn_b
                 A[c + TQ] = 0.0
                 ex = x - ref_pos[i, 0]
                 ey = y - ref_pos[i, 1]
-                moved |= ex * ex + ey * ey > h2
+                # not <=: a non-finite position (NaN) also asks for a rebuild, where the
+                # engine checks for non-finite values
+                moved |= not ex * ex + ey * ey <= h2
             flag[t] = moved
         for t in range(nchunk):
             if flag[t] != 0:
@@ -376,14 +383,15 @@ def advance(D, A, theta, mass, idx, xi, fn, ft, xi_base, fn_base, ft_base, ref_p
     Returns:
         (steps completed, status OK/REBUILD/BAD, the flagged disk for BAD or -1): BAD,
         after the step is complete, for a pair overlap above ``lim`` (flagging the pair's
-        i), a base overlap above MAX_OVERLAP of the radius or a non-finite velocity; the
-        first such disk. On REBUILD the count excludes the step
+        i) or a base overlap above MAX_OVERLAP of the radius, the first such disk. A
+        non-finite position is never within the skin: it ends the call as REBUILD, so
+        the caller checks for non-finite values before it rebuilds. On REBUILD the count excludes the step
         whose drift is done and whose forces are pending.
     """
     step_loop = _advance_par if parallel else _advance_serial
-    return step_loop(D.reshape(-1), A.reshape(-1), theta, mass, *idx[:5], xi, fn, ft, xi_base,
+    return step_loop(D.reshape(-1), A.reshape(-1), theta, mass, *idx[:6], xi, fn, ft, xi_base,
                      fn_base, ft_base, ref_pos, height, gravity, law, dt, half_skin, lim,
-                     nsteps, forces_pending, *idx[5:])
+                     nsteps, forces_pending, *idx[6:])
 
 
 def overlap_limit(radius) -> float:
@@ -410,8 +418,7 @@ def compute_forces(pos, vel, omega, radius, mass, inertia, force, torque, pairs,
     chunks.
 
     Returns:
-        The first flagged disk (an overlap over :func:`overlap_limit` or non-finite
-        velocity), or -1.
+        The first flagged disk (an overlap over :func:`overlap_limit`), or -1.
     """
     n = len(radius)
     D = pack_disks(pos, vel, omega, radius, 1.0 / mass, 1.0 / inertia)
