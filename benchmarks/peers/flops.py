@@ -1,0 +1,154 @@
+"""This machine's floating-point throughput, and so the limit of a step on the paper's pile.
+
+Run from the repository root::
+
+    .venv/bin/python benchmarks/peers/flops.py           # microbenchmarks, limit, diskpile
+
+The microbenchmarks are numba loops of K independent chains (``x = fma(x, b, a)``,
+``x = sqrt(x + a)``, ``x = a / (x + b)``), run twice in child processes: with LLVM's SLP
+vectorizer off (scalar: one instruction per chain and step) and on (the K chains packed
+into vector registers; the width is read from the machine code). K = 1 gives the latency,
+K = 16 saturates the scalar ports, K = 64 the vector ones. The limit then takes the
+floating-point work of one step of ``diskpile.kernel`` on the cached 495-disk pile (counts
+per listed pair, per contact, per base contact and per disk: ``docs/performance.md``) at
+the measured rates, and compares it with ``Engine.step`` (``engine.time_steps``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import subprocess
+import sys
+import time
+
+import common  # noqa: F401 -- puts benchmarks/ on sys.path (engine.py)
+import numba
+import numpy as np
+from engine import pile, pile_facts, time_steps
+
+from diskpile._jit import fma
+
+#: FP instructions of one step, from diskpile/kernel.py (docs/performance.md has the
+#: line-by-line count): (adds, muls, fmas, compares) per item; sqrt and div per contact
+PER_PAIR = (4, 2, 1, 1)          # every listed pair: separation, d^2, the touch test
+PER_CONTACT = (7, 8, 11, 3)      # a touching pair, beyond PER_PAIR (+1 sqrt, +1 div)
+PER_BASE = (4, 3, 4, 2)          # a base contact (contact_law, sums)
+PER_DISK = (6, 9, 9, 3)          # two half kicks, drift, gravity reset, skin and NaN checks
+CHAINS = (1, 16, 64)
+REPEAT = 7
+#: instructions per timed call
+INSTR = {"fma": 40_000_000, "sqrt": 8_000_000, "div": 8_000_000}
+
+
+def _kernel(op: str, k: int):
+    """A numba function running ``n`` rounds of ``op`` on k independent chains (plain
+    ``numba.njit``: generated source cannot go to numba's disk cache)."""
+    body = {"fma": "x{i} = fma(x{i}, b, a)", "sqrt": "x{i} = math.sqrt(x{i} + a)",
+            "div": "x{i} = a / (x{i} + b)"}[op]
+    lines = ["def run(n, a, b):"]
+    lines += [f"    x{i} = a + {i} * 1e-3" for i in range(k)]
+    lines += ["    for _ in range(n):"] + ["        " + body.format(i=i) for i in range(k)]
+    lines += ["    return " + " + ".join(f"x{i}" for i in range(k))]
+    scope = {"fma": fma, "math": __import__("math")}
+    exec("\n".join(lines), scope)  # noqa: S102 (generated source of k chains)
+    return numba.njit(error_model="numpy")(scope["run"])
+
+
+def _measure() -> dict:
+    """{op: {k: (G instructions/s, vector width of the loop)}} in this process."""
+    out = {}
+    for op in ("fma", "sqrt", "div"):
+        out[op] = {}
+        for k in CHAINS:
+            f = _kernel(op, k)
+            f(10, 0.5, 0.999)
+            rounds = INSTR[op] // k
+            best = min(_time(f, rounds) for _ in range(REPEAT))
+            asm = next(iter(f.inspect_asm().values()))
+            width = max([1] + [{"x": 2, "y": 4, "z": 8}[r] for r in re.findall(
+                r"\tv(?:fmadd\w*pd|sqrtpd|divpd)\s+%([xyz])mm", asm)])
+            out[op][k] = (rounds * k / best / 1e9, width)
+    return out
+
+
+def _time(f, rounds: int) -> float:
+    t0 = time.perf_counter()
+    f(rounds, 0.5, 0.999)
+    return time.perf_counter() - t0
+
+
+def rates() -> dict:
+    """{"scalar": ..., "simd": ...} from child processes with the SLP vectorizer off/on."""
+    res = {}
+    for name, slp in (("scalar", "0"), ("simd", "1")):
+        env = dict(os.environ, NUMBA_SLP_VECTORIZE=slp)
+        out = subprocess.run([sys.executable, __file__, "--child"], capture_output=True,
+                             text=True, env=env, check=True).stdout
+        res[name] = {op: {int(k): v for k, v in d.items()}
+                     for op, d in json.loads(out).items()}
+    return res
+
+
+def work(facts: dict) -> dict:
+    """FP instructions of one step on a pile (``engine.pile_facts``)."""
+    n, pairs, base = facts["disks"], facts["pairs"], facts["base"]
+    contacts = facts["contacts"] - base
+    tot = np.zeros(4)
+    for count, per in ((pairs, PER_PAIR), (contacts, PER_CONTACT), (base, PER_BASE),
+                       (n, PER_DISK)):
+        tot += count * np.asarray(per)
+    return {"add": tot[0], "mul": tot[1], "fma": tot[2], "cmp": tot[3],
+            "sqrt": contacts, "div": contacts, "arith": tot[:3].sum(), "ports": tot.sum(),
+            "flops": tot[0] + tot[1] + 2 * tot[2] + 2 * contacts}
+
+
+def divider(w: dict, rate: dict, k: int) -> float:
+    """Seconds per step of the sqrt and div of ``work`` at the rates of k chains."""
+    return (w["sqrt"] / rate["sqrt"][k][0] + w["div"] / rate["div"][k][0]) / 1e9
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--steps", type=int, default=20_000)
+    ap.add_argument("--reps", type=int, default=5)
+    args = ap.parse_args(argv)
+    if args.child:
+        print(json.dumps(_measure()))
+        return
+    r = rates()
+    print("| op | chains | scalar: G instr/s | SIMD: G lanes/s (vector width) |")
+    print("|---|---|---|---|")
+    for op in ("fma", "sqrt", "div"):
+        for k in CHAINS:
+            s, v = r["scalar"][op][k], r["simd"][op][k]
+            print(f"| {op} | {k} | {s[0]:.2f} | {v[0]:.2f} ({v[1]}) |")
+    st = pile(495, lambda m: print(m, file=sys.stderr))
+    facts = pile_facts(st)
+    w = work(facts)
+    fp_s = r["scalar"]["fma"][16][0] * 1e9           # scalar FP instructions/s
+    fp_v = r["simd"]["fma"][64][0] * 1e9             # FP lanes/s, vectorized
+    # sqrt and div share the divider; it runs beside the FP ports
+    t_scalar = max(w["ports"] / fp_s, divider(w, r["scalar"], 16))
+    t_simd = max(w["ports"] / fp_v, divider(w, r["simd"], 64))
+    measured = [time_steps(st, 1, args.steps) for _ in range(args.reps)]
+    med = float(np.median(measured))
+    print(f"\npile: {facts['disks']} disks, {facts['pairs']} listed pairs, "
+          f"{facts['contacts'] - facts['base']} pair + {facts['base']} base contacts")
+    print("per step: " + ", ".join(f"{k} {v:,.0f}" for k, v in w.items()))
+    print(f"limit, scalar FP ports: {t_scalar * 1e6:.2f} us/step = "
+          f"{facts['disks'] / t_scalar / 1e6:.1f} M particle-steps/s")
+    print(f"limit, SIMD ({r['simd']['fma'][64][1]}-wide, no gather cost): "
+          f"{t_simd * 1e6:.2f} us/step = {facts['disks'] / t_simd / 1e6:.0f} M p-steps/s")
+    print(f"diskpile, 1 thread, median of {args.reps} x {args.steps} steps: "
+          f"{facts['disks'] / med * 1e6:.2f} us/step = {med / 1e6:.1f} M p-steps/s "
+          f"(min {min(measured) / 1e6:.1f}, max {max(measured) / 1e6:.1f}): "
+          f"{med * t_scalar / facts['disks']:.0%} of the scalar limit, "
+          f"{med * t_simd / facts['disks']:.0%} of the SIMD one")
+
+
+if __name__ == "__main__":
+    main()
