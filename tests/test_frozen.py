@@ -4,7 +4,6 @@ spring series, equilibrium, a dense NumPy twin and the dynamic DEM."""
 from __future__ import annotations
 
 import dataclasses
-import time
 
 import numpy as np
 import pytest
@@ -269,11 +268,9 @@ def test_frozen_response_matches_the_dem_at_rest(reference, small_cfg, tmp_path)
 
 
 # -- scaling ------------------------------------------------------------------------------
-def test_ten_thousand_disk_network_solves_fast():
+def test_ten_thousand_disk_network_solves():
+    # its speed is measured in benchmarks/lammps_analysis.py, not asserted here
     fr = hex_network(100, 100)
-    t0 = time.perf_counter()
     res = frozen.solve(fr, -1.0, LAW)
-    elapsed = time.perf_counter() - t0
     assert res.residual < 1e-9 and res.fixed_dofs == 0
     assert np.abs(balance(fr, res, -1.0)).max() < 1e-9 * M
-    assert elapsed < 10.0                               # measured ~0.5 s
