@@ -26,7 +26,6 @@ bench-peers: $(STAMP)
 
 reproduce: $(STAMP)
 	$(BIN)/diskpile run configs/paper.toml --out results/paper
-	$(BIN)/diskpile analyse results/paper/run.h5
 	$(BIN)/diskpile report results/paper/run.h5 --out results/paper
 	@echo "report: results/paper/report.html (and report.md, results.json, figures/, slices.csv)"
 

@@ -4,13 +4,17 @@ import json
 import math
 import time
 
+import numpy as np
 import pytest
+from matplotlib.collections import PolyCollection
 
 from diskpile.analysis import Options
 from diskpile.cli.main import main
-from diskpile.ensemble import MAIN_KEYS, run_ensemble
+from diskpile.ensemble import MAIN_KEYS, binned_rows, mean_results, run_ensemble
+from diskpile.report.figures import PROFILE_FIGURES, fig_poisson
 
 from conftest import SMALL
+from test_report import RESULTS_KEYS, assert_config_and_version, assert_report_html_valid
 
 OPTIONS = Options(0.75, 0.75, 0.75)
 SEEDS = (3, 4)
@@ -29,7 +33,7 @@ def test_results_json(ensemble):
     assert stored["seeds"] == list(SEEDS)
     assert set(stored["piles"]) == {"3", "4"}
     assert stored["status"] == {"3": "complete", "4": "complete"}
-    assert "[particles]" in stored["config"] and stored["version"]
+    assert_config_and_version(stored)
     for key in MAIN_KEYS:
         s = stored[key]
         assert set(s) == {"mean", "std", "n"}, key
@@ -46,6 +50,65 @@ def test_results_json(ensemble):
     for seed in SEEDS:
         assert (out / f"seed_{seed}" / "run.h5").exists()
         assert (out / f"seed_{seed}" / "report" / "report.md").exists()
+
+
+def test_results_json_keys(ensemble):
+    out, _ = ensemble
+    stored = json.loads((out / "results.json").read_text())
+    for key in RESULTS_KEYS:
+        s = stored[key]
+        assert set(s) == {"mean", "std", "n"} and s["n"] == 2, key
+        assert math.isfinite(s["mean"]) and math.isfinite(s["std"]), key
+    assert stored["n_disks"] == {"mean": 60.0, "std": 0.0, "n": 2}
+    for seed in SEEDS:
+        assert_config_and_version(stored["piles"][str(seed)])
+
+
+def test_binned_profiles(ensemble):
+    """Slice k of the ensemble is the mean and std of slice k of the piles."""
+    out, summary = ensemble
+    piles = [summary["piles"][str(s)] for s in SEEDS]
+    rows = binned_rows(piles, OPTIONS.slice_dmax)
+    assert rows == json.loads((out / "results.json").read_text())["slices"]
+    both = [r for r in rows if r["piles"] == 2]
+    assert len(both) >= 4
+    for row in both:
+        a, b = (next(p for p in pile["slices"] if p["y_centre_dmax"] == row["y_centre_dmax"])
+                for pile in piles)
+        for key in ("dsigma22", "dE22", "poisson_ratio"):
+            assert row[key] == pytest.approx((a[key] + b[key]) / 2)
+            assert row[f"{key}_std"] == pytest.approx(abs(a[key] - b[key]) / math.sqrt(2))
+    heights = [r["y_centre_dmax"] for r in rows]
+    assert heights == sorted(heights)
+    np.testing.assert_allclose(np.diff(heights) % OPTIONS.slice_dmax, 0, atol=1e-9)
+    header = (out / "slices.csv").read_text().splitlines()[0].split(",")
+    assert {"dsigma22", "dsigma22_std", "piles", "interior"} <= set(header)
+
+
+def test_ensemble_figures_and_report(ensemble):
+    """The profile figures with +-1 std bands, in report.md and report.html beside the
+    table."""
+    out, summary = ensemble
+    piles = [summary["piles"][str(s)] for s in SEEDS]
+    fig = fig_poisson(mean_results(piles), binned_rows(piles, OPTIONS.slice_dmax))
+    assert any(isinstance(c, PolyCollection) for c in fig.axes[0].collections)
+    single = fig_poisson(piles[0], piles[0]["slices"])
+    assert not any(isinstance(c, PolyCollection) for c in single.axes[0].collections)
+    assert_report_html_valid(out, PROFILE_FIGURES)
+    md = (out / "report.md").read_text()
+    html = (out / "report.html").read_text()
+    assert "| quantity | paper | mean +- std (n) |" in md and "<table>" in html
+    for name in PROFILE_FIGURES:
+        assert f"](figures/{name}.png)" in md
+        assert f"alt='{name}'" in html
+    assert "Ensemble of 2 piles" in md
+    for seed in SEEDS:
+        assert f"(seed_{seed}/report/report.md)" in md
+        assert f"href='seed_{seed}/report/report.html'" in html
+        assert (out / f"seed_{seed}" / "report" / "report.html").exists()
+    mean = summary["poisson_ratio"]
+    assert f"{mean['mean']:.4g} +- {mean['std']:.2g}" in " ".join(
+        t.get_text() for t in fig.axes[0].get_legend().get_texts())
 
 
 def test_rerun_reuses_finished_piles(ensemble, small_cfg):

@@ -296,14 +296,19 @@ def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, 
     return results, rows
 
 
+def slices_csv(rows: list) -> str:
+    """The per-slice rows as CSV text (a header line, one column per key)."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    w.writeheader()
+    w.writerows(rows)
+    return buf.getvalue()
+
+
 def write(results: dict, rows: list, out: Path) -> tuple[Path, Path]:
     """Write ``analysis.json`` and ``slices.csv`` into ``out`` atomically."""
     from .io import atomic_write_text
 
     out.mkdir(parents=True, exist_ok=True)
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(rows[0]))
-    w.writeheader()
-    w.writerows(rows)
     return (atomic_write_text(out / "analysis.json", json.dumps(results, indent=2) + "\n"),
-            atomic_write_text(out / "slices.csv", buf.getvalue()))
+            atomic_write_text(out / "slices.csv", slices_csv(rows)))

@@ -2,9 +2,11 @@
 
 ``run_ensemble(cfg, out, seeds)`` runs one pile per seed into ``out/seed_<s>/run.h5``
 (resumable and reused like a single ``diskpile run``), analyses each, writes each pile's
-report into ``out/seed_<s>/report/`` and the ensemble's ``out/results.json`` and
-``out/report.md``. Piles run in ``jobs`` worker processes ("spawn" context; ``jobs=1``
-runs them in this process).
+report into ``out/seed_<s>/report/`` (reused while current) and the ensemble's
+``out/results.json``, ``out/slices.csv`` (the piles' slice profiles on their common
+height grid: mean, std and number of piles per slice), the profile figures with +-1 std
+bands in ``out/figures/`` and ``out/report.md`` and ``out/report.html``. Piles run in
+``jobs`` worker processes ("spawn" context; ``jobs=1`` runs them in this process).
 """
 
 from __future__ import annotations
@@ -19,12 +21,12 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from . import config as config_mod
-from .analysis import Options, analyse
+from .analysis import Options, slices_csv
 from .config import RunConfig
 from .io import atomic_write_text
 
-__all__ = ["MAIN_KEYS", "paper_value", "run_ensemble", "seed_folder", "summarise"]
+__all__ = ["MAIN_KEYS", "binned_rows", "mean_results", "paper_value", "run_ensemble",
+           "seed_folder", "summarise"]
 
 #: the quantities of the ensemble's report table, in order
 MAIN_KEYS = ("area_fraction", "contacts_per_disk", "slope_dsigma11", "slope_dsigma22",
@@ -56,9 +58,13 @@ def seed_folder(out, seed: int) -> Path:
 
 def _pile(cfg: RunConfig, folder: Path, options: Options, quiet: bool,
           report: bool, lammps: dict | None = None) -> tuple[str, dict]:
-    """Run (or reuse) one pile, analyse it, write its report; returns (status, results).
-    ``lammps``: keyword arguments of :class:`diskpile.lammps.LammpsExperiment` to run it on
-    LAMMPS, None for the native engine."""
+    """Run (or reuse) one pile, analyse it, write its report (unless one of this run file
+    with these options is there); returns (status, results of
+    :func:`diskpile.report.report.run_results`). ``lammps``: keyword arguments of
+    :class:`diskpile.lammps.LammpsExperiment` to run it on LAMMPS, None for the native
+    engine."""
+    from .report.report import cached_analysis, run_results, write_report
+
     if lammps is None:
         from .protocol import Experiment
 
@@ -67,15 +73,13 @@ def _pile(cfg: RunConfig, folder: Path, options: Options, quiet: bool,
         from .lammps import LammpsExperiment
 
         outcome = LammpsExperiment(cfg, folder, quiet=quiet, **lammps).run()
-    results, _ = analyse(outcome.run, options)
-    if report:
-        rep = folder / "report"
-        html = rep / "report.html"
-        if not html.exists() or html.stat().st_mtime < outcome.path.stat().st_mtime:
-            from .report.report import write_report
-
-            write_report(outcome.path, rep, options)
-    return outcome.run.status, results
+    if not report:
+        return outcome.run.status, run_results(outcome.run, options)[0]
+    rep = folder / "report"
+    if cached_analysis(outcome.path, rep, options) is None or \
+            not (rep / "report.html").exists():
+        write_report(outcome.path, rep, options)
+    return outcome.run.status, cached_analysis(outcome.path, rep, options)[0]
 
 
 def _is_number(v) -> bool:
@@ -115,6 +119,46 @@ def summarise(piles: list[dict]) -> dict[str, dict]:
     return out
 
 
+def _means(stats: dict) -> dict:
+    """{key: mean, key_std: std} of :func:`summarise`'s output."""
+    out = {}
+    for k, s in stats.items():
+        out[k], out[f"{k}_std"] = s["mean"], s["std"]
+    return out
+
+
+def mean_results(piles: list[dict]) -> dict:
+    """The ensemble in the shape of one pile's results, for the figures: the mean of
+    every numeric key with its std as ``<key>_std``, and the same of every number of
+    each fit in ``"fits"``."""
+    out = _means(summarise(piles))
+    out["fits"] = {name: _means(summarise([p["fits"][name] for p in piles]))
+                   for name in piles[0]["fits"]}
+    return out
+
+
+def binned_rows(piles: list[dict], slice_dmax: float) -> list[dict]:
+    """The piles' slice profiles (``results["slices"]``) on their common height grid.
+
+    Every pile's slices start at the base with the same width ``slice_dmax`` (D_max), so
+    slice k covers the same heights in each pile; a slice is kept where at least half the
+    piles have it (the pile heights differ). Each row holds the mean over the piles of
+    every numeric column with its std (ddof=1; 0 for one pile) as ``<key>_std``, the
+    number of piles (``piles``) and ``interior`` (interior in at least half of them).
+    """
+    by_slice: dict[int, list[dict]] = {}
+    for p in piles:
+        for r in p["slices"]:
+            by_slice.setdefault(round(r["y_centre_dmax"] / slice_dmax - 0.5), []).append(r)
+    rows = []
+    for k in sorted(by_slice):
+        group = by_slice[k]
+        if 2 * len(group) >= len(piles):
+            rows.append({**_means(summarise(group)), "piles": len(group),
+                         "interior": 2 * sum(r["interior"] for r in group) >= len(group)})
+    return rows
+
+
 def _fmt(v) -> str:
     if v is None:
         return "-"
@@ -131,19 +175,57 @@ def table(stats: dict) -> list[tuple[str, str, str]]:
     return rows
 
 
-def _markdown(summary: dict, rows) -> str:
+_HEADER = ["quantity", "paper", "mean +- std (n)"]
+
+
+def _intro(summary: dict) -> list[str]:
+    """The report's opening sentences (and the piles not at rest)."""
     seeds = ", ".join(str(s) for s in summary["seeds"])
-    lines = ["# diskpile ensemble report", "",
-             f"{len(summary['seeds'])} piles (seeds {seeds}); diskpile {summary['version']}. "
-             f"Mean +- sample standard deviation (ddof=1) over the piles, n = number of "
-             f"piles with a finite value. Units as in each pile's report "
-             f"(`seed_<s>/report/report.md`).", "",
-             "| quantity | paper | mean +- std (n) |", "|---|---|---|"]
-    lines += [f"| `{q}` | {p} | {m} |" for q, p, m in rows]
+    out = [f"{len(summary['seeds'])} piles (seeds {seeds}); diskpile {summary['version']}. "
+           f"Mean +- sample standard deviation (ddof=1) over the piles, n = number of "
+           f"piles with a finite value. Units as in each pile's report "
+           f"(seed_<s>/report/report.md)."]
     bad = [s for s, st in summary["status"].items() if st != "complete"]
     if bad:
-        lines += ["", f"Piles not complete at rest: seeds {', '.join(bad)}."]
+        out.append(f"Piles not complete at rest: seeds {', '.join(bad)}.")
+    return out
+
+
+def _captions(summary: dict, slice_dmax: float) -> dict:
+    from .report.figures import CAPTIONS, PROFILE_FIGURES
+
+    note = (f"Ensemble of {len(summary['seeds'])} piles: markers are the mean over the "
+            f"piles of each slice ({slice_dmax:g} D_max, from the base; slices that at "
+            f"least half the piles have; filled where interior in at least half of them), "
+            f"the shaded band and the error bars +-1 standard deviation between piles; "
+            f"fitted and predicted lines and legend values are the means (+- std) of the "
+            f"piles' own. Per pile: ")
+    return {name: note + CAPTIONS[name] for name in PROFILE_FIGURES}
+
+
+def _markdown(summary: dict, rows, figs, captions) -> str:
+    from .report.page import markdown_figures, markdown_table
+
+    piles = ", ".join(f"[seed {s}](seed_{s}/report/report.md)" for s in summary["seeds"])
+    lines = ["# diskpile ensemble report", "", *_intro(summary), "",
+             *markdown_table(_HEADER, [list(r) for r in rows], code=0), "",
+             f"Each pile's report, with Figs. 1-8 and the errata: {piles}.", "",
+             "## Figures", "", *markdown_figures(figs, captions)]
     return "\n".join(lines) + "\n"
+
+
+def _html(summary: dict, rows, figs, captions) -> str:
+    import html
+
+    from .report.page import html_document, html_figures, html_table
+
+    piles = ", ".join(f"<a href='seed_{s}/report/report.html'>seed {s}</a>"
+                      for s in summary["seeds"])
+    return html_document("diskpile ensemble report", [
+        *[f"<p>{html.escape(p)}</p>" for p in _intro(summary)],
+        html_table(_HEADER, [list(r) for r in rows], code=0),
+        f"<p>Each pile's report, with Figs. 1-8 and the errata: {piles}.</p>",
+        "<h2>Figures</h2>", html_figures(figs, captions)])
 
 
 def run_ensemble(cfg: RunConfig, out, seeds, jobs: int = 1, dt: float | None = None,
@@ -167,7 +249,8 @@ def run_ensemble(cfg: RunConfig, out, seeds, jobs: int = 1, dt: float | None = N
     Returns:
         The contents of ``out/results.json``: {key: {"mean", "std", "n"}} of every numeric
         key of the per-pile results, plus "seeds", "piles" ({seed: results}), "status"
-        ({seed: run status}), "config" (the resolved TOML, seed aside) and "version".
+        ({seed: run status}), "config" (the resolved configuration as nested dicts, seed
+        aside), "version" and "slices" (:func:`binned_rows`).
     """
     seeds = [int(s) for s in seeds]
     if not seeds:
@@ -202,11 +285,18 @@ def run_ensemble(cfg: RunConfig, out, seeds, jobs: int = 1, dt: float | None = N
                 for fut in futures:
                     fut.cancel()
                 raise
+    from .report.figures import PROFILE_FIGURES, make_figures
+
     piles = [_plain(done[s][1]) for s in seeds]
+    rows = binned_rows(piles, options.slice_dmax)
     summary = summarise(piles)
     summary.update(seeds=seeds, piles={str(s): p for s, p in zip(seeds, piles)},
                    status={str(s): done[s][0] for s in seeds},
-                   config=config_mod.dumps(cfg), version=__version__)
+                   config=cfg.to_dict(), version=__version__, slices=rows)
+    figs = make_figures(None, mean_results(piles), rows, out / "figures", PROFILE_FIGURES)
+    captions = _captions(summary, options.slice_dmax)
     atomic_write_text(out / "results.json", json.dumps(summary, indent=2) + "\n")
-    atomic_write_text(out / "report.md", _markdown(summary, table(summary)))
+    atomic_write_text(out / "slices.csv", slices_csv(rows))
+    atomic_write_text(out / "report.md", _markdown(summary, table(summary), figs, captions))
+    atomic_write_text(out / "report.html", _html(summary, table(summary), figs, captions))
     return summary

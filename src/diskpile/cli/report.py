@@ -2,7 +2,9 @@
 
   diskpile report RUN.h5 [--out DIR] [--slice-dmax 1.5]
 
-DIR defaults to the run file's folder / "report"; figures go to DIR/figures/ (PNG and PDF).
+DIR defaults to the run file's folder / "report"; figures go to DIR/figures/ (PNG and PDF),
+the analysis to DIR/results.json and DIR/slices.csv. Run again on the same run file with the
+same options, it reuses the analysis in DIR/results.json (no second analysis).
 """
 
 from __future__ import annotations
@@ -29,6 +31,8 @@ def run(args: argparse.Namespace) -> int:
 
     out = Path(args.out) if args.out else Path(args.run_file).parent / "report"
     paths = write_report(args.run_file, out, options(args))
-    print(f"wrote {paths['markdown']}, {paths['html']}, {paths['results']} and "
-          f"{len(paths) - 3} figure files in {out / 'figures'}")
+    figures = len(paths) - 4
+    print(f"wrote {paths['markdown']}, {paths['html']}, {paths['results']}, "
+          f"{paths['slices']} and {figures} figure files in {out / 'figures'}")
+    print(f"report: {paths['html']}")
     return 0

@@ -5,7 +5,8 @@
 
 Runs the protocol for seeds S, S+1, ..., S+N-1 (S defaults to CONFIG's seed) in DIR/seed_<s>/
 (resumable: started again, it resumes unfinished piles and reuses finished ones), writes each
-pile's report into DIR/seed_<s>/report/ and the ensemble's DIR/results.json and DIR/report.md.
+pile's report into DIR/seed_<s>/report/ and the ensemble's DIR/results.json, DIR/slices.csv,
+the profile figures with +-1 std bands in DIR/figures/, DIR/report.md and DIR/report.html.
 Without CONFIG it uses the built-in defaults (the paper's Table 1). Exit status 0 when every
 pile came to rest, 1 when one did not, 2 on bad input, 130 when interrupted.
 """
@@ -67,6 +68,7 @@ def run(args: argparse.Namespace) -> int:
     w0, w1 = (max(len(r[i]) for r in rows) for i in range(2))
     for q, p, m in rows:
         print(f"  {q:<{w0}}  {p:>{w1}}  {m}")
-    print(f"wrote {out / 'report.md'} and {out / 'results.json'}; per-pile reports in "
-          f"{out}/seed_<s>/report/")
+    print(f"wrote {out / 'report.md'}, {out / 'results.json'}, {out / 'slices.csv'} and "
+          f"the figures in {out / 'figures'}; per-pile reports in {out}/seed_<s>/report/")
+    print(f"report: {out / 'report.html'}")
     return 0 if all(s == "complete" for s in summary["status"].values()) else 1

@@ -1,11 +1,14 @@
 """Figures and a paper-vs-diskpile report of one run (``diskpile report``).
 
-:func:`~diskpile.report.report.write_report` analyses a run and writes ``figures/``
-(Figs. 1-8 of the paper as PNG and PDF), ``results.json``, ``report.md`` and a
-self-contained ``report.html``.
+:func:`~diskpile.report.report.write_report` analyses a run (or reuses the analysis a
+previous report of the same run file stored) and writes ``figures/`` (Figs. 1-8 of the
+paper as PNG and PDF), ``results.json``, ``slices.csv``, ``report.md`` and a self-contained
+``report.html``. The ensemble's report (:mod:`diskpile.ensemble`) draws the profile
+figures with the same functions, with +-1 std bands.
 """
 
-from .figures import FIGURES, make_figures
-from .report import PAPER, write_report
+from .figures import FIGURES, PROFILE_FIGURES, make_figures
+from .report import PAPER, cached_analysis, run_results, write_report
 
-__all__ = ["FIGURES", "PAPER", "make_figures", "write_report"]
+__all__ = ["FIGURES", "PAPER", "PROFILE_FIGURES", "cached_analysis", "make_figures",
+           "run_results", "write_report"]

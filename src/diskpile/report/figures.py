@@ -25,7 +25,8 @@ from matplotlib.figure import Figure  # noqa: E402
 from ..frame import Frame  # noqa: E402
 from ..measure.tessellation import Tessellation  # noqa: E402
 
-__all__ = ["FIGURES", "CAPTIONS", "PAPER_LINES", "make_figures", "save"]
+__all__ = ["FIGURES", "CAPTIONS", "PAPER_LINES", "PROFILE_FIGURES", "make_figures", "save",
+           "voronoi_cells"]
 
 DPI = 150
 RC = {"font.size": 11, "axes.labelsize": 12, "axes.titlesize": 12, "legend.fontsize": 9,
@@ -40,11 +41,12 @@ PAPER_LINES = {"slope_dsigma22": -0.0664, "slope_dsigma11": -0.033, "slope_dE22"
 CAPTIONS = {
     "fig1_pile": "Fig. 1. Left: the pile before unloading, disks coloured by diameter, in "
                  "the periodic box (dashed lines: the periodic edges x = 0 and x = W). "
-                 "Right: its tessellation: exact Voronoi cells (from the circumcentres of "
-                 "the Delaunay triangles) for the interior disks, and the Delaunay "
-                 "triangulation edges with the centres for every disk (the boundary cells at "
-                 "the base and the free surface are clipped in the analysis and are not "
-                 "drawn as polygons).",
+                 "Right: its Voronoi tessellation as used in the analysis, every cell drawn "
+                 "with its periodic images in x: interior cells (blue), cells closed by the "
+                 "base line y = 0 (green; the mirror images below the base) and free-surface "
+                 "cells closed by the top line through the top of the highest disk (orange, "
+                 "dotted line; their areas depend on that choice), with the Delaunay edges "
+                 "and the centres.",
     "fig1b_force_chains": "Fig. 1b. Force chains before unloading: each contact a line "
                           "between centres, width proportional to its normal force fn "
                           "(base contacts drawn down to the base).",
@@ -72,6 +74,9 @@ CAPTIONS = {
                         "74 % (Fig. 8 caption).",
 }
 FIGURES = tuple(CAPTIONS)
+#: the figures drawn from the slice profiles and the fits alone (an ensemble's)
+PROFILE_FIGURES = ("fig2_stress", "fig3_strain", "fig4_stress_strain", "fig6_poisson",
+                   "fig7_youngs", "fig8_fluctuation")
 
 
 def save(fig: Figure, out_dir: Path, name: str) -> list[Path]:
@@ -113,17 +118,47 @@ def _rows(rows, key):
     return y, v, inner
 
 
-def _points(ax, y, v, inner, color, label, marker="o", swap=False):
-    """Interior slices filled, the others open; ``swap`` plots v on x."""
-    xi, yi = (v, y) if swap else (y, v)
-    ax.plot(xi[inner], yi[inner], marker, color=color, label=label, ms=6, ls="none")
+def _std(rows, key, which=slice(None)):
+    """The ensemble's std between piles of ``key`` per slice (rows[which]), None for the
+    rows of one pile."""
+    if f"{key}_std" not in rows[0]:
+        return None
+    return np.array([r[f"{key}_std"] for r in rows], float)[which]
+
+
+def _points(ax, rows, key, color, label, marker="o"):
+    """The slice values of ``key`` against height, interior slices filled, the others
+    open; for ensemble rows (with ``key + "_std"``) joined by a line over a shaded
+    +-1 std band."""
+    y, v, inner = _rows(rows, key)
+    std = _std(rows, key)
+    if std is not None:
+        ax.fill_between(y, v - std, v + std, color=color, alpha=0.2, lw=0)
+        ax.plot(y, v, "-", color=color, lw=1.0)
+        label = f"{label}, mean; band +-1 std"
+    ax.plot(y[inner], v[inner], marker, color=color, label=label, ms=6, ls="none")
     if (~inner).any():
-        ax.plot(xi[~inner], yi[~inner], marker, color=color, mfc="none", ms=6, ls="none")
+        ax.plot(y[~inner], v[~inner], marker, color=color, mfc="none", ms=6, ls="none")
+    return y, v, inner
 
 
-def _hline(ax, value, label, color, ls="-"):
+def _pm(value: float, std) -> str:
+    """``value`` (and ``+- std`` where an ensemble gives one; rounding noise below 1e-9 of
+    the value shown as 0), 4 and 2 digits."""
+    if std is None:
+        return f"{value:.4g}"
+    return f"{value:.4g} +- {std if std > 1e-9 * abs(value) else 0:.2g}"
+
+
+def _hline(ax, value, label, color, ls="-", std=None):
     if value is not None and np.isfinite(value):
-        ax.axhline(value, color=color, ls=ls, lw=1.3, label=f"{label}: {value:.3g}")
+        ax.axhline(value, color=color, ls=ls, lw=1.3, label=f"{label}: {_pm(value, std)}")
+
+
+def _ref(results: dict, key: str, label: str, color: str, ls: str):
+    """A reference line (value, label, colour, linestyle, std) of results[key] (std: the
+    ensemble's ``key + "_std"``, None for one pile)."""
+    return results.get(key), label, color, ls, results.get(f"{key}_std")
 
 
 def _limits(ax, values, pad=0.15):
@@ -167,31 +202,39 @@ def _box(ax, width, top):
     ax.set_aspect("equal")
 
 
-def voronoi_cells(tess: Tessellation) -> dict[int, np.ndarray]:
-    """Exact Voronoi polygons {disk: (k, 2) vertices [m], around tess.pos[disk]} of the
-    interior cells, from the circumcentres of the Delaunay triangles around each disk."""
-    v = tess.tri_vertices
-    a, b, c = v[:, 0], v[:, 1], v[:, 2]
-    d = 2 * ((a[:, 0] * (b[:, 1] - c[:, 1]) + b[:, 0] * (c[:, 1] - a[:, 1])
-              + c[:, 0] * (a[:, 1] - b[:, 1])))
-    sa, sb, sc = (a**2).sum(1), (b**2).sum(1), (c**2).sum(1)
-    ux = (sa * (b[:, 1] - c[:, 1]) + sb * (c[:, 1] - a[:, 1]) + sc * (a[:, 1] - b[:, 1])) / d
-    uy = (sa * (c[:, 0] - b[:, 0]) + sb * (a[:, 0] - c[:, 0]) + sc * (b[:, 0] - a[:, 0])) / d
-    cc = np.stack([ux, uy], 1)
-    interior = tess.interior
-    corners: dict[int, list] = {}
-    for t in range(len(tess.tri)):
-        for k in range(3):
-            i = int(tess.tri[t, k])
-            if interior[i]:
-                p = cc[t].copy()
-                p[0] -= tess.tri_shift[t, k] * tess.width
-                corners.setdefault(i, []).append(p)
-    cells = {}
-    for i in sorted(corners):
-        p = np.array(corners[i])
-        ang = np.arctan2(p[:, 1] - tess.pos[i, 1], p[:, 0] - tess.pos[i, 0])
-        cells[i] = p[np.argsort(ang)]
+def _clip(poly: np.ndarray, normal: np.ndarray, offset: float) -> np.ndarray:
+    """The part of the convex polygon ``poly`` (k, 2) where ``normal . x <= offset``."""
+    d = poly @ normal - offset
+    out = []
+    for a, b, da, db in zip(poly, np.roll(poly, -1, axis=0), d, np.roll(d, -1)):
+        if da <= 0:
+            out.append(a)
+        if da * db < 0:
+            out.append(a + (b - a) * (da / (da - db)))
+    return np.array(out)
+
+
+def voronoi_cells(tess: Tessellation) -> list[np.ndarray]:
+    """Exact Voronoi polygons of every cell, (k, 2) vertices [m] around tess.pos[disk]
+    (unwrapped x), counter-clockwise, in disk order.
+
+    Each cell is the strip 0 <= y <= tess.top cut by the perpendicular bisector of each of
+    its Voronoi neighbours (periodic images included). The tessellation closes the pile
+    with mirror images about the base line and the top line, whose bisectors with a disk
+    are those lines themselves (and a mirror of another disk is never nearer than that
+    disk), so base cells end on y = 0 and surface cells on y = tess.top, as in the
+    analysis; their areas equal ``tess.area``.
+    """
+    ends = np.concatenate([tess.pairs[:, 0], tess.pairs[:, 1]])
+    branch = np.concatenate([tess.branch, -tess.branch])
+    far = tess.width + tess.top
+    cells = []
+    for i, (x, y) in enumerate(tess.pos):
+        poly = np.array([[x - far, 0.0], [x + far, 0.0], [x + far, tess.top],
+                         [x - far, tess.top]])
+        for b in branch[ends == i]:
+            poly = _clip(poly, b, b @ tess.pos[i] + 0.5 * b @ b)
+        cells.append(poly)
     return cells
 
 
@@ -214,16 +257,18 @@ def fig_pile(frame: Frame, tess: Tessellation | None = None) -> Figure:
     cb = fig.colorbar(col, ax=ax1, shrink=0.6, pad=0.01)
     cb.set_label("diameter (mm)")
 
-    # tessellation
+    # tessellation: every cell, the boundary ones shaded apart
     x = np.mod(tess.pos[:, 0], w)
     shift = x - tess.pos[:, 0]
     cells = voronoi_cells(tess)
-    polys = []
-    for i, p in cells.items():
-        for s in (-1, 0, 1):
-            polys.append(p + np.array([shift[i] + s * w, 0.0]))
-    ax2.add_collection(PolyCollection(polys, facecolors="#dde8f5", edgecolors="#1f4e8c",
-                                      linewidths=0.6, label="Voronoi cells (interior)"))
+    kinds = (("interior cells", tess.interior, "#dde8f5"),
+             ("base cells (closed by y = 0)", tess.base & ~tess.surface, "#e3f1dc"),
+             ("free-surface cells (closed by the top line)", tess.surface, "#fbe3c8"))
+    for label, which, face in kinds:
+        polys = [cells[i] + np.array([shift[i] + s * w, 0.0])
+                 for i in np.flatnonzero(which) for s in (-1, 0, 1)]
+        ax2.add_collection(PolyCollection(polys, facecolors=face, edgecolors="#1f4e8c",
+                                          linewidths=0.6, label=f"{label} ({which.sum()})"))
     tv = tess.tri_vertices
     segs = []
     for t in range(len(tess.tri)):
@@ -234,10 +279,11 @@ def fig_pile(frame: Frame, tess: Tessellation | None = None) -> Figure:
     ax2.add_collection(LineCollection(segs, colors="0.55", linewidths=0.35,
                                       label="Delaunay edges"))
     ax2.plot(x, tess.pos[:, 1], ".", color="k", ms=2.5, label="centres")
+    ax2.axhline(tess.top, color="#b35806", ls=":", lw=1.0, label="top closing line")
     _box(ax2, w, top)
-    ax2.set_title(f"tessellation ({len(cells)} interior Voronoi cells)")
+    ax2.set_title(f"Voronoi tessellation ({tess.n} cells)")
     ax2.set_xlabel("x (m)")
-    ax2.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=3, frameon=False)
+    ax2.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2, frameon=False)
     return fig
 
 
@@ -275,7 +321,7 @@ def _fit_line(ax, fit, x, color, label, ls="-"):
     if fit and np.isfinite(fit.get("slope", np.nan)):
         xs = np.array([np.min(x), np.max(x)])
         ax.plot(xs, fit["intercept"] + fit["slope"] * xs, ls=ls, color=color, lw=1.5,
-                label=f"{label}: slope {fit['slope']:.4g}")
+                label=f"{label}: slope {_pm(fit['slope'], fit.get('slope_std'))}")
 
 
 def fig_stress(results: dict, rows: list) -> Figure:
@@ -284,15 +330,14 @@ def fig_stress(results: dict, rows: list) -> Figure:
     ax = _ax(fig)
     h = results["pile_height_dmax"]
     fits = results["fits"]
-    y22, s22, inner = _rows(rows, "dsigma22")
-    y11, s11, _ = _rows(rows, "dsigma11")
-    _points(ax, y22, s22, inner, "C0", "dsigma22' (slices)")
-    _points(ax, y11, s11, inner, "C1", "dsigma11' (slices)", marker="s")
+    y22, _, inner = _points(ax, rows, "dsigma22", "C0", "dsigma22' (slices)")
+    y11, _, _ = _points(ax, rows, "dsigma11", "C1", "dsigma11' (slices)", marker="s")
     ys = np.linspace(0, h, 2)
     _fit_line(ax, fits["dsigma22"], y22[inner], "C0", "fit dsigma22'")
     _fit_line(ax, fits["dsigma11"], y11[inner], "C1", "fit dsigma11'")
-    ax.plot(ys, results["slope_dsigma22_continuum"] * (ys - h), ":", color="k",
-            label=f"continuum dsigma22': slope {results['slope_dsigma22_continuum']:.4g}")
+    cont = results["slope_dsigma22_continuum"]
+    ax.plot(ys, cont * (ys - h), ":", color="k", label=f"continuum dsigma22': slope "
+            f"{_pm(cont, results.get('slope_dsigma22_continuum_std'))}")
     ax.plot(ys, PAPER_LINES["slope_dsigma22"] * (ys - h), "--", color="C0", alpha=0.6,
             label=f"paper dsigma22': slope {PAPER_LINES['slope_dsigma22']}")
     ax.plot(ys, PAPER_LINES["slope_dsigma11"] * (ys - h), "--", color="C1", alpha=0.6,
@@ -310,10 +355,8 @@ def fig_strain(results: dict, rows: list) -> Figure:
     fig = _figure()
     ax = _ax(fig)
     fits = results["fits"]
-    y, e, inner = _rows(rows, "dE22")
-    _, ep, _ = _rows(rows, "dE22_paper_formula")
-    _points(ax, y, e, inner, "C0", "dE22 (Delaunay gradient)")
-    _points(ax, y, ep, inner, "C2", "dE22 (paper's printed formula)", marker="^")
+    y, _, inner = _points(ax, rows, "dE22", "C0", "dE22 (Delaunay gradient)")
+    _points(ax, rows, "dE22_paper_formula", "C2", "dE22 (paper's printed formula)", marker="^")
     _fit_line(ax, fits["dE22"], y[inner], "C0", "fit")
     _fit_line(ax, fits["dE22_paper_formula"], y[inner], "C2", "fit (paper formula)")
     if inner.any():
@@ -340,8 +383,9 @@ def fig_stress_strain(results: dict, rows: list) -> Figure:
     _, s22, _ = _rows(rows, "dsigma22")
     _, s11, _ = _rows(rows, "dsigma11")
     ei = e[inner]
-    ax.plot(ei, s22[inner], "o", color="C0", label="dsigma22' (interior slices)")
-    ax.plot(ei, s11[inner], "s", color="C1", label="dsigma11' (interior slices)")
+    for key, s, marker, c in (("dsigma22", s22, "o", "C0"), ("dsigma11", s11, "s", "C1")):
+        ax.errorbar(ei, s[inner], xerr=_std(rows, "dE22", inner), yerr=_std(rows, key, inner),
+                    fmt=marker, color=c, capsize=2, label=f"{key}' (interior slices)")
     if ei.size:
         _fit_line(ax, fits["C22"], ei, "C0", "C22")
         _fit_line(ax, fits["C12"], ei, "C1", "C12")
@@ -383,13 +427,12 @@ def fig_contact_angles(results: dict) -> Figure:
 def _per_slice_with_lines(rows: list, key: str, lines: list, ylabel: str,
                           title: str) -> Figure:
     """A per-slice quantity against height with horizontal reference ``lines``
-    [(value, label, colour, linestyle)]."""
+    [(value, label, colour, linestyle, std or None)]."""
     fig = _figure()
     ax = _ax(fig)
-    y, v, inner = _rows(rows, key)
-    _points(ax, y, v, inner, "C0", "per slice")
-    for value, label, c, ls in lines:
-        _hline(ax, value, label, c, ls)
+    _, v, inner = _points(ax, rows, key, "C0", "per slice")
+    for value, label, c, ls, std in lines:
+        _hline(ax, value, label, c, ls, std)
     _limits(ax, list(v[inner]) + [value for value, *_ in lines])
     ax.set_xlabel("height y / D_max")
     ax.set_ylabel(ylabel)
@@ -401,11 +444,11 @@ def _per_slice_with_lines(rows: list, key: str, lines: list, ylabel: str,
 
 def fig_poisson(results: dict, rows: list) -> Figure:
     """Fig. 6: Poisson's ratio per slice with the measured value and the predictions."""
-    lines = [(results["poisson_ratio"], "measured (fits)", "C0", "-"),
-             (results.get("poisson_ratio_voigt"), "Voigt", "C2", "--"),
-             (results.get("poisson_ratio_uniform_stress"), "uniform stress", "C4", "--"),
-             (results.get("poisson_ratio_frozen_network"), "frozen network", "C1", "-."),
-             (PAPER_LINES["poisson_ratio"], "paper", "k", ":")]
+    lines = [_ref(results, "poisson_ratio", "measured (fits)", "C0", "-"),
+             _ref(results, "poisson_ratio_voigt", "Voigt", "C2", "--"),
+             _ref(results, "poisson_ratio_uniform_stress", "uniform stress", "C4", "--"),
+             _ref(results, "poisson_ratio_frozen_network", "frozen network", "C1", "-."),
+             (PAPER_LINES["poisson_ratio"], "paper", "k", ":", None)]
     return _per_slice_with_lines(rows, "poisson_ratio", lines,
                                  "Poisson's ratio nu = dsigma11 / dsigma22 (-)",
                                  "Poisson's ratio")
@@ -413,12 +456,12 @@ def fig_poisson(results: dict, rows: list) -> Figure:
 
 def fig_youngs(results: dict, rows: list) -> Figure:
     """Fig. 7: Young's modulus per slice with the measured value and the predictions."""
-    lines = [(results["youngs_modulus"], "measured (fits)", "C0", "-"),
-             (results.get("youngs_modulus_frozen_network"), "frozen network", "C1", "-."),
-             (results.get("youngs_modulus_voigt"), "Voigt (correct)", "C2", "--"),
-             (results.get("youngs_modulus_voigt_paper_formula"), "Voigt (paper formula)",
-              "C4", "--"),
-             (PAPER_LINES["youngs_modulus"], "paper", "k", ":")]
+    lines = [_ref(results, "youngs_modulus", "measured (fits)", "C0", "-"),
+             _ref(results, "youngs_modulus_frozen_network", "frozen network", "C1", "-."),
+             _ref(results, "youngs_modulus_voigt", "Voigt (correct)", "C2", "--"),
+             _ref(results, "youngs_modulus_voigt_paper_formula", "Voigt (paper formula)",
+                  "C4", "--"),
+             (PAPER_LINES["youngs_modulus"], "paper", "k", ":", None)]
     return _per_slice_with_lines(rows, "youngs_modulus", lines,
                                  "Young's modulus E' (m g / l)", "Young's modulus")
 
@@ -427,9 +470,8 @@ def fig_fluctuation(results: dict, rows: list) -> Figure:
     """Fig. 8: strain fluctuation per slice."""
     fig = _figure()
     ax = _ax(fig)
-    y, f, inner = _rows(rows, "strain_fluctuation")
-    _points(ax, y, f, inner, "C0", "per slice")
-    _hline(ax, results["strain_fluctuation"], "interior mean", "C0")
+    _, f, _ = _points(ax, rows, "strain_fluctuation", "C0", "per slice")
+    _hline(ax, *_ref(results, "strain_fluctuation", "interior mean", "C0", "-"))
     _hline(ax, PAPER_LINES["strain_fluctuation_text"], "paper (text)", "k", ":")
     _hline(ax, PAPER_LINES["strain_fluctuation_caption"], "paper (Fig. 8 caption)", "0.4",
            "--")
@@ -441,11 +483,17 @@ def fig_fluctuation(results: dict, rows: list) -> Figure:
     return fig
 
 
-def make_figures(before: Frame, results: dict, rows: list, out_dir) -> dict[str, list[Path]]:
-    """Draw Figs. 1-8 and save each as PNG and PDF in ``out_dir``; returns
-    {name: [png, pdf]} in the order of :data:`FIGURES`."""
-    tess = Tessellation.from_frame(before)
-    makers = {"fig1_pile": lambda: fig_pile(before, tess),
+def make_figures(before: Frame | None, results: dict, rows: list, out_dir,
+                 names=FIGURES) -> dict[str, list[Path]]:
+    """Draw the figures ``names`` (default Figs. 1-8) and save each as PNG and PDF in
+    ``out_dir``; returns {name: [png, pdf]} in the order of ``names``.
+
+    ``results`` and ``rows`` are one pile's :func:`~diskpile.analysis.analyse` output or
+    an ensemble's means (:func:`diskpile.ensemble.mean_results` and
+    :func:`diskpile.ensemble.binned_rows`, with the ``*_std`` entries drawn as bands and
+    error bars), which draw :data:`PROFILE_FIGURES`; ``before`` (the pile's *before*
+    frame) is needed by Fig. 1 only."""
+    makers = {"fig1_pile": lambda: fig_pile(before),
               "fig1b_force_chains": lambda: fig_force_chains(before),
               "fig2_stress": lambda: fig_stress(results, rows),
               "fig3_strain": lambda: fig_strain(results, rows),
@@ -455,7 +503,7 @@ def make_figures(before: Frame, results: dict, rows: list, out_dir) -> dict[str,
               "fig7_youngs": lambda: fig_youngs(results, rows),
               "fig8_fluctuation": lambda: fig_fluctuation(results, rows)}
     out = {}
-    for name in FIGURES:
+    for name in names:
         with matplotlib.rc_context(RC):
             fig = makers[name]()
         out[name] = save(fig, Path(out_dir), name)

@@ -1,27 +1,32 @@
 """A paper-vs-diskpile report of one run: figures, results.json, report.md, report.html.
 
-``write_report(run_path, out_dir)`` analyses the run (:func:`diskpile.analysis.analyse`),
-draws Figs. 1-8 into ``out_dir/figures/`` and writes ``results.json`` (the analysis results),
-``report.md`` (the comparison table and the paper's errata measured on this run) and
-``report.html`` (the same, with the figures embedded as base64 PNG). Every file is written
-atomically.
+``write_report(run_path, out_dir)`` analyses the run (:func:`run_results`), draws Figs. 1-8
+into ``out_dir/figures/`` and writes ``results.json`` (the analysis results with the run's
+wall time, resolved configuration, diskpile's version and the run file's SHA-256),
+``slices.csv`` (the slice profiles), ``report.md`` (the comparison table and the paper's
+errata measured on this run) and ``report.html`` (the same, with the figures embedded as
+base64 PNG). Every file is written atomically. Written again from the same run file with
+the same options, it reuses the analysis stored in ``results.json``
+(:func:`cached_analysis`) instead of analysing again.
 """
 
 from __future__ import annotations
 
-import base64
+import hashlib
 import html
 import json
 import math
 from pathlib import Path
 
-from ..analysis import Options, analyse
+from .. import __version__
+from ..analysis import Options, analyse, slices_csv
 from ..config import loads
 from ..frame import Frame
-from ..io import atomic_write_text, load_run
+from ..io import Run, atomic_write_text, load_run
 from .figures import CAPTIONS, make_figures
+from .page import html_document, html_figures, html_table, markdown_figures, markdown_table
 
-__all__ = ["PAPER", "TABLE", "write_report"]
+__all__ = ["PAPER", "TABLE", "cached_analysis", "run_results", "write_report"]
 
 #: (label, paper's value as printed, our results key, key of our value by the paper's
 #: literal formula or None)
@@ -119,68 +124,91 @@ def _errata(results: dict, collisions) -> list[tuple[str, str]]:
     ]
 
 
+_HEADER = ["quantity", "paper", "diskpile", "diskpile, paper's literal formula", "key"]
+
+
 def _markdown(run_path, results, rows, errata, figs) -> str:
     out = [f"# diskpile report: {Path(run_path).name}", "",
            f"{results['n_disks']} disks, pile height {results['pile_height_dmax']:.3g} D_max, "
            f"gravity {results['gravity_before']:.4g} -> {results['gravity_after']:.4g} m/s^2. "
            f"Stresses and moduli in {results['units']['stress']}; slopes per D_max of "
            f"height; tension positive.", "",
-           "## Paper vs diskpile", "",
-           "| quantity | paper | diskpile | diskpile, paper's literal formula | key |",
-           "|---|---|---|---|---|"]
-    out += ["| " + " | ".join(row[:4]) + f" | `{row[4]}` |" for row in rows]
+           "## Paper vs diskpile", "", *markdown_table(_HEADER, rows, code=4)]
     out += ["", "## Errata of the paper, measured on this run", ""]
     out += [f"- **{t}.** {x}" for t, x in errata]
-    out += ["", "## Figures", ""]
-    for name in figs:
-        out += [f"![{name}](figures/{name}.png)", "", CAPTIONS[name], ""]
+    out += ["", "## Figures", "", *markdown_figures(figs, CAPTIONS)]
     return "\n".join(out) + "\n"
 
 
 def _html(run_path, results, rows, errata, figs) -> str:
     e = html.escape
-    parts = ["<!DOCTYPE html>", "<html><head><meta charset='utf-8'>",
-             f"<title>diskpile report: {e(Path(run_path).name)}</title>",
-             "<style>body{font-family:sans-serif;max-width:1100px;margin:2em auto;}"
-             "table{border-collapse:collapse}td,th{border:1px solid #aaa;padding:3px 8px}"
-             "img{max-width:100%}figure{margin:2em 0}</style></head><body>",
-             f"<h1>diskpile report: {e(Path(run_path).name)}</h1>",
-             f"<p>{results['n_disks']} disks, pile height "
-             f"{results['pile_height_dmax']:.3g} D_max. Stresses and moduli in "
-             f"{e(results['units']['stress'])}; slopes per D_max; tension positive.</p>",
-             "<h2>Paper vs diskpile</h2><table><tr><th>quantity</th><th>paper</th>"
-             "<th>diskpile</th><th>diskpile, paper's literal formula</th><th>key</th></tr>"]
-    for row in rows:
-        parts.append("<tr>" + "".join(f"<td>{e(c)}</td>" for c in row[:4])
-                     + f"<td><code>{e(row[4])}</code></td></tr>")
-    parts.append("</table><h2>Errata of the paper, measured on this run</h2><ul>")
-    parts += [f"<li><b>{e(t)}.</b> {e(x)}</li>" for t, x in errata]
-    parts.append("</ul><h2>Figures</h2>")
-    for name, paths in figs.items():
-        data = base64.b64encode(Path(paths[0]).read_bytes()).decode("ascii")
-        parts.append(f"<figure><img alt='{e(name)}' src='data:image/png;base64,{data}'>"
-                     f"<figcaption>{e(CAPTIONS[name])}</figcaption></figure>")
-    parts.append("</body></html>")
-    return "\n".join(parts) + "\n"
+    return html_document(f"diskpile report: {Path(run_path).name}", [
+        f"<p>{results['n_disks']} disks, pile height "
+        f"{results['pile_height_dmax']:.3g} D_max. Stresses and moduli in "
+        f"{e(results['units']['stress'])}; slopes per D_max; tension positive.</p>",
+        "<h2>Paper vs diskpile</h2>", html_table(_HEADER, rows, code=4),
+        "<h2>Errata of the paper, measured on this run</h2><ul>",
+        *[f"<li><b>{e(t)}.</b> {e(x)}</li>" for t, x in errata],
+        "</ul><h2>Figures</h2>", html_figures(figs, CAPTIONS)])
+
+
+def _source(run_path) -> dict:
+    """The run file an analysis is of: its name and the SHA-256 of its bytes."""
+    path = Path(run_path)
+    return {"run_file": path.name, "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
+
+
+def run_results(run: Run, options: Options = Options()) -> tuple[dict, list]:
+    """:func:`diskpile.analysis.analyse` of ``run`` with, beside its numbers, the run's
+    ``wall_time_s`` (the protocol's, all stages, [s]), ``config`` (the resolved
+    configuration as nested dicts), ``version`` (diskpile's), ``source`` (the run file's
+    name and SHA-256) and ``slices`` (the per-slice rows).
+
+    Returns:
+        (results, per-slice rows).
+    """
+    results, rows = analyse(run, options)
+    wall = sum(r["wall_time"] for r in run.progress.get("results", {}).values())
+    results.update(wall_time_s=float(wall), config=loads(run.config).to_dict(),
+                   version=__version__, source=_source(run.path), slices=rows)
+    return results, rows
+
+
+def cached_analysis(run_path, out_dir, options: Options = Options()) -> tuple[dict, list] | None:
+    """The (results, rows) stored in ``out_dir/results.json`` by a report of this very run
+    file (same SHA-256) with the same ``options`` and this diskpile version; None when
+    there is none or it is of something else."""
+    try:
+        results = json.loads((Path(out_dir) / "results.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(results, dict) or results.get("version") != __version__ \
+            or results.get("options") != options.__dict__ \
+            or results.get("source") != _source(run_path):
+        return None
+    return results, results["slices"]
 
 
 def write_report(run_path, out_dir, options: Options = Options()) -> dict[str, Path]:
-    """Analyse ``run_path`` and write the report into ``out_dir``.
+    """Write the report of ``run_path`` into ``out_dir``, reusing the analysis a previous
+    report there stored for this run file and these options (:func:`cached_analysis`),
+    analysing the run otherwise.
 
     Returns:
-        {"results": results.json, "markdown": report.md, "html": report.html,
-        "<figure>.png"/"<figure>.pdf": each figure}.
+        {"results": results.json, "slices": slices.csv, "markdown": report.md,
+        "html": report.html, "<figure>.png"/"<figure>.pdf": each figure}.
     """
     run = load_run(run_path)
-    results, rows = analyse(run, options)
+    out_dir = Path(out_dir)
+    results, rows = cached_analysis(run_path, out_dir, options) or run_results(run, options)
     st = run.stages["before"]
     before = Frame.from_state(st.state, float(st.attrs["gravity"]))
-    out_dir = Path(out_dir)
     figs = make_figures(before, results, rows, out_dir / "figures")
     table = _table_rows(results)
     errata = _errata(results, loads(run.config).collisions())
     paths = {"results": atomic_write_text(out_dir / "results.json",
                                           json.dumps(results, indent=2) + "\n"),
+             "slices": atomic_write_text(out_dir / "slices.csv", slices_csv(rows)),
              "markdown": atomic_write_text(out_dir / "report.md",
                                            _markdown(run_path, results, table, errata, figs)),
              "html": atomic_write_text(out_dir / "report.html",
