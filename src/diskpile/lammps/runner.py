@@ -207,28 +207,26 @@ class LammpsExperiment:
         s0 = 0 if self.start is None else self.start.step
         prev = {"step": 0, "time": 0.0, "wall": 0.0, "gravity": deck.g0}
         results, stored = {}, {}
+        n_disks = cfg.particles.n if self.start is None else self.start.n
         for stage in self.stages:
             if stage not in marks:
                 break
             m = marks[stage]
             attrs = {"status": m["status"], "steps": m["step"] - prev["step"],
                      "sim_time": m["time"] - prev["time"], "wall_time": m["wall"] - prev["wall"],
-                     "gravity": m["gravity"], "backend": "lammps"}
+                     "gravity": m["gravity"], "n_disks": n_disks, "backend": "lammps"}
             if stage in STORED:
                 name = STORED[stage]
                 state = to_state(self.folder / f"stage_{name}.atoms",
                                  self.folder / f"stage_{name}.contacts", cfg.box_width, law,
                                  cfg.skin, t0 + m["time"], s0 + m["step"])
-                attrs["n_disks"] = state.n
                 if stage == "deposit":
                     attrs["layers"] = deck.n_layers
                 else:
                     attrs.update(rest_criteria(state, cfg.relax.rattler_contacts).as_dict())
                 stored[name] = (state, attrs)
             else:
-                attrs.update(n_disks=stored[next(reversed(stored))][0].n if stored
-                             else self.start.n, gravity_before=prev["gravity"],
-                             gravity_after=m["gravity"])
+                attrs.update(gravity_before=prev["gravity"], gravity_after=m["gravity"])
             results[stage] = attrs
             prev = m
         not_at_rest = any(r["status"] == "not_at_rest" for r in results.values())
