@@ -58,6 +58,18 @@ class Outcome:
     run: Run
 
 
+def checked_stages(stages, start) -> tuple:
+    """``stages`` as a tuple, checked: consecutive names of :data:`STAGES`, and a start
+    state given when deposition is skipped (raises ValueError)."""
+    stages = tuple(stages)
+    if not stages or stages[0] not in STAGES \
+            or stages != STAGES[STAGES.index(stages[0]):][:len(stages)]:
+        raise ValueError(f"stages must be consecutive in {STAGES}, got {stages}")
+    if stages[0] != "deposit" and start is None:
+        raise ValueError("a start state is needed when deposition is skipped")
+    return stages
+
+
 class _Lock:
     """An exclusive lock on a run folder (released by the OS if the process dies)."""
 
@@ -94,11 +106,7 @@ class Experiment:
                  carry: dict | None = None, quiet: bool = False):
         self.cfg = cfg
         self.out = Path(out)
-        self.stages = tuple(stages)
-        if self.stages != STAGES[STAGES.index(self.stages[0]):][:len(self.stages)]:
-            raise ValueError(f"stages must be consecutive in {STAGES}, got {self.stages}")
-        if self.stages[0] != "deposit" and start is None:
-            raise ValueError("a start state is needed when deposition is skipped")
+        self.stages = checked_stages(stages, start)
         self.start = start
         self.carry = dict(carry or {})
         self.quiet = quiet

@@ -29,7 +29,8 @@ from .. import config as config_mod
 from ..config import RunConfig
 from ..errors import DiskpileError
 from ..io import load_run, write_run
-from ..protocol import RUN_FILE, STAGES, STORED, Outcome, RunError, _Lock
+from ..protocol import (RUN_FILE, STAGES, STORED, Outcome, RunError, _Lock,
+                        checked_stages)
 from ..relax import rest_criteria
 from ..state import State
 from .deck import DECK, LOG, Deck
@@ -101,11 +102,7 @@ class LammpsExperiment:
                  np_: int = 1, command: str | None = None, quiet: bool = False):
         self.cfg = cfg
         self.out = Path(out)
-        self.stages = tuple(stages)
-        if self.stages != STAGES[STAGES.index(self.stages[0]):][:len(self.stages)]:
-            raise ValueError(f"stages must be consecutive in {STAGES}, got {self.stages}")
-        if self.stages[0] != "deposit" and start is None:
-            raise ValueError("a start state is needed when deposition is skipped")
+        self.stages = checked_stages(stages, start)
         self.start = start
         self.np = int(np_)
         self.command = command
