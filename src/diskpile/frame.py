@@ -1,6 +1,6 @@
 """Frame: the read-only snapshot every measurement takes.
 
-A Frame is engine-agnostic: the native engine, a run file and (later) a LAMMPS dump all
+A Frame is engine-agnostic: the native engine, a run file and the LAMMPS backend (through its run file) all
 become the same Frame, so measurement, theory and report code is shared. Geometry: a box
 periodic in x with width ``width`` [m], a base at y = 0, a free top.
 
