@@ -1,8 +1,8 @@
 """Frame: the read-only snapshot every measurement takes.
 
 A Frame is engine-agnostic: the native engine, a run file and the LAMMPS backend (through
-its run file) all become the same Frame, so measurement, theory and report code is shared. Geometry: a box
-periodic in x with width ``width`` [m], a base at y = 0, a free top.
+its run file) all become the same Frame, so measurement, theory and report code is shared.
+Geometry: a box periodic in x with width ``width`` [m], a base at y = 0, a free top.
 
 Contacts (C of them) are listed once, ``i`` the disk, ``j`` the other disk or -1 for the
 base. ``normal`` points from i to j (to the base: (0, -1)); ``force`` is the force *on i*
