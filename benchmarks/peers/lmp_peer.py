@@ -19,7 +19,7 @@ from pathlib import Path
 from common import DT, G, PeerError, Result, config_for
 
 from diskpile.config import RunConfig
-from diskpile.lammps import Deck, command_line
+from diskpile.lammps import Deck, DeckError, LammpsError, command_line
 
 RELAX_DT = 3.16e-6
 #: steps at RELAX_DT with the drag, then without; the drag [kg/s] (about critical for
@@ -45,8 +45,10 @@ def _physics(deck: Deck, cfg: RunConfig, dt: float) -> list[str]:
 
 
 def _lmp(folder: Path, deck_name: str, ranks: int, timeout: float) -> str:
-    cmd = command_line(ranks) + ["-in", deck_name, "-log", "none",
-                                 "-nonbuf"]
+    try:
+        cmd = command_line(ranks) + ["-in", deck_name, "-log", "none", "-nonbuf"]
+    except LammpsError as err:
+        raise PeerError(str(err)) from None
     try:
         out = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, check=False,
                              timeout=timeout)
@@ -66,7 +68,10 @@ def prepare(st, folder: Path, timeout: float = 3600.0) -> tuple[Path, Deck, RunC
     cfg = config_for(st)
     start = st.replace(vel=st.vel * 0.0, omega=st.omega * 0.0)
     deck = Deck(cfg, folder, ("relax",), start=start)
-    deck.write()  # start.data (and the protocol deck, unused here)
+    try:
+        deck.write()  # start.data (and the protocol deck, unused here)
+    except DeckError as err:
+        raise PeerError(f"LAMMPS data file: {err}") from None
     lines = ["units si", "dimension 2", "atom_style sphere", "boundary p fm p",
              "processors * 1 1", "read_data start.data", *deck.types.set_masses(),
              *_physics(deck, cfg, RELAX_DT),

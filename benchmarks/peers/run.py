@@ -104,7 +104,7 @@ def at_rest(r, contacts: int) -> str | None:
 
 
 def bench(n: int, steps: int, warmup: int, cores_list, reps: int, engines, work: Path):
-    """{(engine, cores): {"runs": [Result], "error": str | None}} for one pile."""
+    """The pile's contacts and {(engine, cores): {"runs": [Result], "error": str | None}}."""
     st = pile(n, log)
     contacts = pile_facts(st)["contacts"]
     preps, out = {}, {}
@@ -139,7 +139,7 @@ def bench(n: int, steps: int, warmup: int, cores_list, reps: int, engines, work:
                     + (f" -- {bad}" if bad else ""))
                 if bad:
                     cell["error"] = bad
-    return st, contacts, out
+    return contacts, out
 
 
 def table(results, steps_of) -> list[str]:
@@ -187,7 +187,7 @@ def static(args, command: str) -> str:
         for n in args.sizes:
             log(f"{n} disks: {steps_of[n]} steps after {warmup_of[n]} warm-up, "
                 f"{args.reps} reps, cores {args.cores}, {', '.join(args.engines)}")
-            _, contacts, res = bench(n, steps_of[n], warmup_of[n], args.cores, args.reps,
+            contacts, res = bench(n, steps_of[n], warmup_of[n], args.cores, args.reps,
                                      args.engines, Path(tmp))
             results[n] = (contacts, res)
     loads.append(load())
@@ -231,11 +231,13 @@ def paper(args, command: str) -> str:
             wall = time.perf_counter() - t0
             status = "at rest" if p.returncode == 0 else (
                 "not at rest" if p.returncode == 1 else
-                f"**failed** (exit {p.returncode}): {(p.stdout + p.stderr).strip()[-300:]}")
+                f"**failed** (exit {p.returncode}): {' '.join((p.stdout + p.stderr).split())[-300:]}")
             log(f"  {name}: {wall:.1f} s, {status}")
-            rows.append((name, wall, status))
+            rows.append((name, wall, status, p.returncode in (0, 1)))
     loads.append(load())
-    ratio = rows[1][1] / rows[0][1]
+    ratio = (f"LAMMPS / diskpile: **{rows[1][1] / rows[0][1]:.1f}x** (the two piles differ: "
+             "deposition is chaotic, docs/lammps.md)." if rows[0][3] and rows[1][3] else
+             "No ratio: a run failed.")
     lines = [PAPER_START, *header("The whole paper protocol: diskpile against its LAMMPS "
                                   "backend (`benchmarks/peers/run.py --paper`)", command,
                                   loads),
@@ -243,9 +245,8 @@ def paper(args, command: str) -> str:
              f"{cfg.seed}, {cfg.particles.n} disks; 1 thread / 1 MPI rank; wall time of "
              "`diskpile run` end to end (deposit, relax, perturb, relax again)"), "",
              "| engine | wall [s] | status |", "|---|---|---|",
-             *[f"| {name} | {wall:.1f} | {status} |" for name, wall, status in rows], "",
-             (f"LAMMPS / diskpile: **{ratio:.1f}x** (the two piles differ: deposition is "
-             "chaotic, docs/lammps.md)."), PAPER_END]
+             *[f"| {name} | {wall:.1f} | {status} |" for name, wall, status, _ in rows], "",
+             ratio, PAPER_END]
     return "\n".join(lines)
 
 
