@@ -54,6 +54,7 @@ from common import DT, PeerError
 from engine import machine, pile, pile_facts, write_section
 
 from diskpile import config
+from diskpile.io import RunFileError, load_run
 from diskpile.lammps import LammpsError, command_line
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -223,20 +224,28 @@ def paper(args, command: str) -> str:
         exe = Path(sys.executable).parent / "diskpile"
         for name, extra in (("diskpile", []), ("LAMMPS backend", ["--backend", "lammps",
                                                                    "--np", "1"])):
-            cmd = [str(exe), "run", str(path), "--out", str(Path(tmp) / name.split()[0]),
-                   "--quiet", *extra]
+            out = Path(tmp) / name.split()[0]
+            cmd = [str(exe), "run", str(path), "--out", str(out), "--quiet", *extra]
             log(f"  {name}: {shlex.join(cmd)}")
             t0 = time.perf_counter()
             p = subprocess.run(cmd, capture_output=True, text=True, check=False)
             wall = time.perf_counter() - t0
+            tail = " ".join((p.stdout + p.stderr).split())[-300:]
             status = "at rest" if p.returncode == 0 else (
                 "not at rest" if p.returncode == 1 else
-                f"**failed** (exit {p.returncode}): {' '.join((p.stdout + p.stderr).split())[-300:]}")
-            log(f"  {name}: {wall:.1f} s, {status}")
-            rows.append((name, wall, status, p.returncode in (0, 1)))
+                f"**failed** (exit {p.returncode}): {tail}")
+            try:
+                results = load_run(out / "run.h5").progress["results"].values()
+                steps = sum(r["steps"] for r in results)
+            except (RunFileError, KeyError):
+                steps = 0
+            log(f"  {name}: {wall:.1f} s, {steps:,} steps, {status}")
+            rows.append((name, wall, steps, status, p.returncode in (0, 1)))
     loads.append(load())
-    ratio = (f"LAMMPS / diskpile: **{rows[1][1] / rows[0][1]:.1f}x** (the two piles differ: "
-             "deposition is chaotic, docs/lammps.md)." if rows[0][3] and rows[1][3] else
+    ratio = (f"LAMMPS / diskpile: **{rows[1][1] / rows[0][1]:.1f}x** end to end, "
+             f"**{rows[1][1] / rows[1][2] / (rows[0][1] / rows[0][2]):.1f}x** per step (the "
+             "two runs take different steps: deposition is chaotic, docs/lammps.md)."
+             if rows[0][4] and rows[1][4] and rows[0][2] and rows[1][2] else
              "No ratio: a run failed.")
     lines = [PAPER_START, *header("The whole paper protocol: diskpile against its LAMMPS "
                                   "backend (`benchmarks/peers/run.py --paper`)", command,
@@ -244,8 +253,9 @@ def paper(args, command: str) -> str:
              (f"- config: `{args.paper_config}`, dt = {cfg.integration.dt:g} s, seed "
              f"{cfg.seed}, {cfg.particles.n} disks; 1 thread / 1 MPI rank; wall time of "
              "`diskpile run` end to end (deposit, relax, perturb, relax again)"), "",
-             "| engine | wall [s] | status |", "|---|---|---|",
-             *[f"| {name} | {wall:.1f} | {status} |" for name, wall, status, _ in rows], "",
+             "| engine | wall [s] | steps | steps/s | status |", "|---|---|---|---|---|",
+             *[f"| {name} | {wall:.1f} | {steps:,} | {steps / wall:,.0f} | {status} |"
+               for name, wall, steps, status, _ in rows], "",
              ratio, PAPER_END]
     return "\n".join(lines)
 
