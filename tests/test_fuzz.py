@@ -118,9 +118,10 @@ def test_other_schema_versions_are_refused(damaged, version):
     path.write_bytes(src)
     with h5py.File(path, "r+") as f:
         f.attrs["schema_version"] = version
-    if version == 1:
-        return load_run(path)    # the right version (1, 1.0) still reads
-    refused(path, "schema version", "unreadable")
+    if version == 1 and isinstance(version, int):
+        return load_run(path)    # the same value and type: the same bytes, still reads
+    # another version, or 1.0: a rewritten attribute, caught by the attributes' checksum
+    refused(path, "schema version", "unreadable", "checksum")
 
 
 names = st.sampled_from(["stages", "current", "diagnostics", "state", "pos", "x"])
