@@ -12,8 +12,19 @@ here, delete the ``*.nbi``/``*.nbc`` files under ``src/diskpile/__pycache__``.
 
 from __future__ import annotations
 
+import os
+
+import numba
 from numba import njit, types
 from numba.extending import intrinsic
+
+#: numba's threading layers, best first for these loops (a few parallel regions of tens of
+#: microseconds per time step): OpenMP. TBB, which numba prefers whenever libtbb is on the
+#: system (YADE's Debian package brings it), was measured 58x slower on the 495-disk pile
+#: with 2 threads (1.6 s against 28 ms for 2,000 steps) and numba's workqueue 28x. A
+#: NUMBA_THREADING_LAYER set by the user still wins.
+if "NUMBA_THREADING_LAYER" not in os.environ:
+    numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
 
 #: LLVM fast-math flags: none. Even fused multiply-add contraction alone is applied
 #: differently to the serial and the multithreaded loops and breaks their bit-identical
