@@ -269,28 +269,15 @@ def test_read_only_folder_is_refused_in_one_line(small_cfg, tmp_path, capsys):
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2,
                     reason="numba has one thread here, so threads = 2 runs the serial loop")
 def test_two_threads_write_the_same_run_file_as_one(reference, small_cfg, tmp_path):
-    """The threaded loop engages for any threads > 1 (two disk chunks, even on 60 disks).
-    Gravity change and one check of the relaxation (1,000 steps, stage "after" stored not
-    at rest): the threaded loop currently runs at ~1 % of the serial speed on 60 disks, so
-    the whole protocol (273,000 steps) would take most of an hour; test_physics compares
-    the engines step by step on a packing."""
-    stages = ("perturb", "relax_after")
-    short = dataclasses.replace(small_cfg.relax, max_time=0.001)
-    before = reference.stages["before"].state
-    carry = {k: (reference.stages[k].state, reference.stages[k].attrs)
-             for k in ("deposited", "before")}
-    files = []
-    for threads in (1, 2):
-        cfg = dataclasses.replace(small_cfg, relax=short, integration=dataclasses.replace(
-            small_cfg.integration, threads=threads))
-        run = Experiment(cfg, tmp_path / str(threads), stages=stages, start=before,
-                         carry=carry, quiet=True).run().run
-        assert run.status == "not_at_rest" and run.stages["after"].attrs["steps"] == 500
-        assert config.loads(run.config).integration.threads == threads
-        files.append(run.path)
-    assert_same_run(files[1], files[0], skip=("config",))
-    moved = load_run(files[1]).stages["after"].state.pos - before.pos
-    assert np.abs(moved).max() > 0.0    # it did step
+    """The whole protocol from the same config and seed with 2 threads (the threaded loop
+    engages for any threads > 1: two disk chunks, even on 60 disks) writes the file the
+    serial reference run wrote, bit for bit but for the thread setting and wall times."""
+    cfg = dataclasses.replace(small_cfg, integration=dataclasses.replace(
+        small_cfg.integration, threads=2))
+    run = Experiment(cfg, tmp_path / "2", quiet=True).run().run
+    assert config.loads(run.config).integration.threads == 2
+    assert config.loads(load_run(reference.path).config).integration.threads == 1
+    assert_same_run(run.path, reference.path, skip=("config",))
 
 
 # -- physical guards on the files and the command line ---------------------------------------
