@@ -105,3 +105,11 @@ def test_plastic_response_is_flagged(reference):
     r, _ = analyse(reference, strict)
     assert not r["elastic_response"]
     assert r["warnings"][0].startswith("response not elastic: 0 contacts opened")
+
+
+def test_too_few_interior_slices_name_the_options(reference, capsys):
+    # the 60-disk pile is 5.4 D_max tall: 1.5 D_max slices with one-slice margins leave 2
+    assert main(["analyse", str(reference.path), "--out", "/nonexistent-never-written"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert "interior slice" in err and "--slice-dmax" in err and "--margin-dmax" in err

@@ -116,6 +116,12 @@ def _measure(before: Frame, after: Frame, geo: _Geometry) -> tuple[dict, list]:
             fluct[s] = np.mean(np.abs(e22["delaunay"][m] - e_sl["delaunay"][s])) / \
                 abs(e_sl["delaunay"][s])
 
+    if interior.sum() < 3:
+        raise ValueError(
+            f"{interior.sum()} interior slice(s) of {options.slice_dmax:g} D_max in a pile "
+            f"{geo.h / d_max:.3g} D_max tall (base {options.exclude_base_dmax:g}, top "
+            f"{options.exclude_top_dmax:g} D_max left out): the fits need 3; use smaller "
+            f"slices or margins (diskpile analyse --slice-dmax, --margin-dmax)")
     yi = sl.mean_y[interior] / d_max
     s11 = sl.value[interior, 0] / unit
     s22 = sl.value[interior, 1] / unit
