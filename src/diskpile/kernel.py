@@ -216,7 +216,7 @@ def _advance(D, A, theta, mass, pi, pj, row, split, psx, psy, xi, fn, ft, xi_bas
                     a = DISK_FIELDS * i
                     b = DISK_FIELDS * j
                     dx = D[b + X] + psx[p] - D[a + X]
-                    dy = D[b + Y] - D[a + Y] if has_base else D[b + Y] + psy[p] - D[a + Y]
+                    dy = D[b + Y] + psy[p] - D[a + Y]
                     ri = D[a + R]
                     rj = D[b + R]
                     rs = ri + rj
@@ -251,7 +251,7 @@ def _advance(D, A, theta, mass, pi, pj, row, split, psx, psy, xi, fn, ft, xi_bas
                         j = pj[p]
                         b = DISK_FIELDS * j
                         dx = D[b + X] + psx[p] - xi_
-                        dy = D[b + Y] - yi if has_base else D[b + Y] + psy[p] - yi
+                        dy = D[b + Y] + psy[p] - yi
                         rj = D[b + R]
                         rs = ri + rj
                         d2 = fma(dx, dx, dy * dy)
