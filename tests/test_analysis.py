@@ -27,6 +27,14 @@ def test_increments_are_consistent(analysed):
     assert r["slope_dsigma22"] == pytest.approx(r["slope_dsigma22_continuum"], rel=0.25)
     # the method of planes carries the weight above exactly: same slope as the cells
     assert r["slope_dsigma22_planes"] == pytest.approx(r["slope_dsigma22"], rel=0.2)
+    # slice by slice, the coarse-grained slab stress (momentum balance exact, no cells)
+    # carries the weight above within 2 % (what the relaxation leaves: its rest rule),
+    # the per-disk cells do not (a disk belongs wholly to the slice of its centre)
+    assert r["slice_deviation_dsigma22_cg_to_weight"] < 0.02 \
+        < r["slice_deviation_dsigma22_cells_to_weight"]
+    for row in rows:
+        if row["interior"]:
+            assert row["dsigma22_cg"] == pytest.approx(row["dsigma22_weight"], rel=0.02)
     # strain: primary, the 1/2-corrected Voronoi sum and the displacement profile agree;
     # the paper's printed formula is about -2 times the primary definition
     assert r["slope_dE22_voronoi"] == pytest.approx(r["slope_dE22"], rel=0.05)

@@ -119,3 +119,54 @@ def test_method_of_planes_carries_the_weight_above(reference):
     # exact up to the residual forces of the rest state (unbalanced ratio < 1e-4)
     np.testing.assert_allclose(t[:, 1], -weight_above, rtol=2e-3)
     assert np.abs(t[:, 0]).max() < 2e-3 * weight_above.max()
+
+
+def test_slab_stress_by_hand():
+    # disk 0 sits on the base, disk 1 on top of it (branch 0.008 m up), disk 2 beside
+    # disk 1 (a horizontal branch); forces on i chosen freely, the sums are linear in them
+    r, m, g, w = 0.004, 3.2e-4, 10.0, 0.1
+    pos = [[0.05, r - 1e-6], [0.05, 3 * r - 1e-6], [0.05 + 2 * r - 1e-6, 3 * r - 1e-6]]
+    f = Frame.from_arrays(w, pos, [r] * 3, [m] * 3, [0, 0, 1], [-1, 1, 2],
+                          [[0.0, -1.0], [0.0, 1.0], [1.0, 0.0]], [2.0, 1.0, 0.5],
+                          [0.3, 0.2, 0.1], g)
+    width = 0.004
+    centres = np.array([0.002, 0.006, 0.010, 0.014])
+    s = stress.slab_stress(f, centres, width)
+    assert s.shape == (4, 2, 2)
+    fo, arm = f.force, f.arm_i
+    b01 = np.array([0.0, 2 * r])
+    y0, y1 = pos[0][1], pos[1][1]
+    expected = np.zeros((4, 2, 2))
+    for k, c in enumerate(centres):
+        lo, hi = c - width / 2, c + width / 2
+        # base contact: the segment from the centre of disk 0 down to its contact point
+        ylo = y0 + arm[0, 1]
+        expected[k] += np.outer(fo[0], arm[0]) * max(0.0, min(hi, y0) - max(lo, ylo)) / (y0 - ylo)
+        expected[k] += np.outer(fo[1], b01) * max(0.0, min(hi, y1) - max(lo, y0)) / (y1 - y0)
+        if lo <= y1 < hi:                  # horizontal: wholly in the slab of its height
+            expected[k] += np.outer(fo[2], [2 * r - 1e-6, 0.0])
+    np.testing.assert_allclose(s, expected / (w * width), rtol=1e-12, atol=1e-12)
+    # the base contact point lies in the overlap, 0.5 um below y = 0: that bit of the
+    # base segment is in no slab
+    total = s.sum(axis=0) * w * width
+    assert total[1, 1] == pytest.approx(fo[0, 1] * (arm[0, 1] + 0.5e-6) + fo[1, 1] * b01[1],
+                                        rel=1e-12)
+
+
+def test_slab_stress_is_the_slab_mean_of_the_plane_traction(reference):
+    fr = Frame.from_state(reference.stages["before"].state, 10.0)
+    width = 0.012
+    centres = np.array([1.5, 2.3, 3.0]) * 0.008       # above every base contact
+    s = stress.slab_stress(fr, centres, width)
+    n = 4000
+    for k, c in enumerate(centres):
+        planes = c - width / 2 + (np.arange(n) + 0.5) * width / n
+        t = stress.plane_traction(fr, planes).mean(axis=0)
+        # midpoint rule on a piecewise-constant traction: error <= jumps * step
+        np.testing.assert_allclose(s[k, :, 1], t, rtol=2e-3, atol=1e-3 * abs(t[1]))
+        # the weight above, averaged over the same planes
+        above = np.array([fr.mass[fr.pos[:, 1] > p].sum() for p in planes])
+        assert stress.weight_stress(fr, [c], width)[0] == pytest.approx(
+            -10.0 / fr.width * above.mean(), rel=2e-3)
+    # at rest the coarse-grained stress carries the weight above (residual forces only)
+    np.testing.assert_allclose(s[:, 1, 1], stress.weight_stress(fr, centres, width), rtol=2e-3)

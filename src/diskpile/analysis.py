@@ -8,6 +8,15 @@ slope of a stress increment against height is quoted per D_max as the paper's Fi
 
 Interior fits use the slices whose centres lie at least ``exclude_base_dmax`` above the
 base and ``exclude_top_dmax`` below the pile top (defaults: one slice width each).
+
+Three references for the vertical stress increment of each slice: the weight above
+(``dsigma22_weight``, the hydrostatic solution with the pile's own density profile, exact
+at rest), the uniform continuum rho_in dg (y - h_mass) (``dsigma22_continuum``: rho_in
+from the interior area fraction, h_mass the height of a uniform layer of that density
+and the pile's mass) and, for the slopes, the paper's gamma dg (``slope_dsigma22_
+continuum``). Beside the per-disk (cell) slices, the coarse-grained slab stress
+(``dsigma*_cg``, :func:`diskpile.measure.stress.slab_stress`) carries the weight above
+slice by slice; ``slice_deviation_*`` give the largest interior |slice / reference - 1|.
 """
 
 from __future__ import annotations
@@ -63,6 +72,8 @@ class _Geometry:
     tess: Tessellation
     h: float
     gamma: float
+    rho_interior: float     # areal density of the interior [kg/m^2]
+    h_mass: float           # height of a uniform interior-density layer of the pile's mass [m]
     d_max: float
     stress_unit: float
     options: Options
@@ -95,6 +106,7 @@ def _measure(before: Frame, after: Frame, geo: _Geometry) -> tuple[dict, list]:
     sl = profiles.slices(y, np.stack([dsig[:, 0, 0], dsig[:, 1, 1], dsig[:, 0, 1]], 1),
                          tess.area, width)
     se = {k: profiles.slices(y[ok], v[ok], tess.mesh_area[ok], width) for k, v in e22.items()}
+    phi = profiles.slices(y, np.pi * before.radius**2 / tess.area, tess.area, width).value
     interior = (sl.centre >= options.exclude_base_dmax * d_max) & \
                (sl.centre <= geo.h - options.exclude_top_dmax * d_max)
 
@@ -142,19 +154,44 @@ def _measure(before: Frame, after: Frame, geo: _Geometry) -> tuple[dict, list]:
     # the exact check of the vertical stress: method of planes at the slice centres
     planes = stress.plane_traction(after, sl.centre) - stress.plane_traction(before, sl.centre)
     fits["dsigma22_planes"] = _fit(sl.centre[interior] / d_max, planes[interior, 1] / unit)
+    # the coarse-grained slab stress (no cells, exact momentum balance), the weight above
+    # that it carries at rest, and the uniform continuum rho_in dg (y - h_mass)
+    cg = stress.slab_stress(after, sl.centre, width) - stress.slab_stress(before, sl.centre, width)
+    weight = stress.weight_stress(after, sl.centre, width) \
+        - stress.weight_stress(before, sl.centre, width)
+    continuum = geo.rho_interior * (after.gravity - before.gravity) * (sl.centre - geo.h_mass)
+    fits["dsigma22_cg"] = _fit(yi, cg[interior, 1, 1] / unit)
+    fits["dsigma11_cg"] = _fit(yi, cg[interior, 0, 0] / unit)
+    fits["C22_cg"] = _fit(e_sl["delaunay"][interior], cg[interior, 1, 1] / unit)
     nu = fits["dsigma11"]["slope"] / fits["dsigma22"]["slope"]
+    nu_cg = fits["dsigma11_cg"]["slope"] / fits["dsigma22_cg"]["slope"]
     C22 = fits["C22"]["slope"]
+
+    def worst(value, ref):
+        return float(np.max(np.abs(value[interior] / ref[interior] - 1.0)))
+
     numbers = {"poisson_ratio": nu, "C22": C22, "C12": fits["C12"]["slope"],
                "youngs_modulus": (1 - nu**2) * C22,
+               "poisson_ratio_coarse_grained": nu_cg,
+               "youngs_modulus_coarse_grained": (1 - nu_cg**2) * fits["C22_cg"]["slope"],
+               # the largest |slice / reference - 1| over the interior slices
+               "slice_deviation_dsigma22_cells_to_weight": worst(sl.value[:, 1], weight),
+               "slice_deviation_dsigma22_cg_to_weight": worst(cg[:, 1, 1], weight),
+               "slice_deviation_dsigma22_cg_to_continuum": worst(cg[:, 1, 1], continuum),
+               "slice_deviation_weight_to_continuum": worst(weight, continuum),
                "strain_fluctuation": float(np.nanmean(fluct[interior])), "fits": fits}
     rows = []
     for s in range(len(sl.centre)):
         nu_s = sl.value[s, 0] / sl.value[s, 1]
         rows.append({"y_centre_dmax": sl.centre[s] / d_max, "y_mean_dmax": sl.mean_y[s] / d_max,
                      "disks": int(sl.count[s]), "interior": bool(interior[s]),
+                     "area_fraction": phi[s],
                      "dsigma11": sl.value[s, 0] / unit, "dsigma22": sl.value[s, 1] / unit,
                      "dsigma12": sl.value[s, 2] / unit,
                      "dsigma22_planes": planes[s, 1] / unit,
+                     "dsigma11_cg": cg[s, 0, 0] / unit, "dsigma22_cg": cg[s, 1, 1] / unit,
+                     "dsigma12_cg": cg[s, 0, 1] / unit, "dsigma22_weight": weight[s] / unit,
+                     "dsigma22_continuum": continuum[s] / unit,
                      "dE22": e_sl["delaunay"][s], "dE22_voronoi": e_sl["voronoi"][s],
                      "dE22_paper_formula": e_sl["paper"][s], "poisson_ratio": nu_s,
                      "youngs_modulus": (1 - nu_s**2) * sl.value[s, 1] / unit
@@ -201,7 +238,13 @@ def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, 
     h = float(np.sum(tess.top_length * (before.pos[:, 1] + before.radius))
               / tess.top_length.sum())
     gamma = strain.area_fraction(tess, before.radius)
-    geo = _Geometry(tess, h, gamma, d_max, stress_unit, options)
+    y = before.pos[:, 1]
+    inner = (y >= options.exclude_base_dmax * d_max) & (y <= h - options.exclude_top_dmax * d_max)
+    gamma_in = float(np.sum(np.pi * before.radius[inner] ** 2) / np.sum(tess.area[inner])) \
+        if inner.any() else gamma
+    rho_in = cfg.particles.areal_density * gamma_in
+    h_mass = float(before.mass.sum() / (rho_in * before.width))
+    geo = _Geometry(tess, h, gamma, rho_in, h_mass, d_max, stress_unit, options)
     dem, rows = _measure(before, after, geo)
     dg = g_a - g_b
     frozen_res = frozen.solve(before, dg, law)
@@ -236,7 +279,15 @@ def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, 
         "slope_dE22_paper_formula": fits["dE22_paper_formula"]["slope"],
         "slope_dE22_displacement_profile": fits["dE22_displacement_profile"]["slope"],
         "slope_dsigma22_continuum": cont_slope,
+        "slope_dsigma22_continuum_interior": rho_in * dg * d_max / stress_unit,
         "slope_dsigma22_planes": fits["dsigma22_planes"]["slope"],
+        "slope_dsigma22_cg": fits["dsigma22_cg"]["slope"],
+        "slope_dsigma11_cg": fits["dsigma11_cg"]["slope"],
+        "area_fraction_interior": gamma_in,
+        "pile_height_mass_equivalent_dmax": h_mass / d_max,
+        "poisson_ratio_coarse_grained": dem["poisson_ratio_coarse_grained"],
+        "youngs_modulus_coarse_grained": dem["youngs_modulus_coarse_grained"],
+        **{k: v for k, v in dem.items() if k.startswith("slice_deviation_")},
         "poisson_ratio": nu,
         "C22": C22, "C12": dem["C12"],
         "youngs_modulus": E, "youngs_modulus_si": E * stress_unit,

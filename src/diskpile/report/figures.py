@@ -332,6 +332,12 @@ def fig_stress(results: dict, rows: list) -> Figure:
     fits = results["fits"]
     y22, _, inner = _points(ax, rows, "dsigma22", "C0", "dsigma22' (slices)")
     y11, _, _ = _points(ax, rows, "dsigma11", "C1", "dsigma11' (slices)", marker="s")
+    if "dsigma22_cg" in rows[0]:      # slab quantities, at the slab centres
+        yc = np.array([r["y_centre_dmax"] for r in rows], float)
+        ax.plot(yc, [r["dsigma22_cg"] for r in rows], "x", color="C2", ms=6, ls="none",
+                label="dsigma22' (coarse-grained slabs)")
+        ax.plot(yc, [r["dsigma22_weight"] for r in rows], "-", color="C2", lw=0.8,
+                alpha=0.7, label="weight above (the slabs' exact value at rest)")
     ys = np.linspace(0, h, 2)
     _fit_line(ax, fits["dsigma22"], y22[inner], "C0", "fit dsigma22'")
     _fit_line(ax, fits["dsigma11"], y11[inner], "C1", "fit dsigma11'")
