@@ -262,12 +262,38 @@ def test_skin_does_not_change_the_trajectory(rng):
                                         jitter=0.02, lift=0.002)
     st = disks(box, pos, radius, AREAL)
     out = []
-    for skin in (2e-5, 2e-3):
-        eng = Engine(st, ContactLaw(), dt=DT, gravity=G, skin=skin)
-        eng.step(20_000)
+    for skin, skin_min in ((2e-5, 2e-5), (2e-3, 2e-3), (2e-3, 2e-5)):   # last: sized
+        eng = Engine(st, ContactLaw(), dt=DT, gravity=G, skin=skin, skin_min=skin_min)
+        for _ in range(20):
+            eng.step(1_000)
         out.append(eng.state())
-    np.testing.assert_allclose(out[0].unwrapped, out[1].unwrapped, rtol=0, atol=1e-13)
-    np.testing.assert_allclose(out[0].omega, out[1].omega, rtol=1e-9, atol=1e-9)
+    for other in out[1:]:
+        np.testing.assert_allclose(out[0].unwrapped, other.unwrapped, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(out[0].omega, other.omega, rtol=1e-9, atol=1e-9)
+
+
+def test_skin_is_sized_to_the_fastest_disk(rng):
+    box, pos, radius = jittered_packing(rng, 10, 3, box_height=False, spacing=0.999,
+                                        jitter=0.0, lift=0.0)
+    pos[:, 1] = np.maximum(pos[:, 1], radius)             # nothing under the base
+    v = np.zeros_like(pos)
+    v[3] = [0.1, 0.0]
+    eng = Engine(disks(box, pos, radius, AREAL, vel=v), ContactLaw(), dt=DT, gravity=G,
+                 skin=1e-3, skin_min=1e-5)
+    from diskpile.engine import REBUILD_STEPS
+    assert eng.skin == pytest.approx(2 * REBUILD_STEPS * 0.1 * DT)    # 3.2e-5 m
+    still = Engine(disks(box, pos, radius, AREAL), ContactLaw(), dt=DT, gravity=G,
+                   skin=1e-3, skin_min=1e-5)
+    assert still.skin == 1e-5
+    # a list built while fast is thinned on the next call once the pile has slowed
+    fast = disks(box, pos, radius, AREAL, vel=np.full_like(pos, 10.0))
+    eng = Engine(fast, ContactLaw(), dt=DT, gravity=G, skin=1e-3, skin_min=1e-5)
+    assert eng.skin == 1e-3
+    eng._vel[:] = 0.0
+    eng.step(1)
+    assert eng.skin == 1e-5
+    with pytest.raises(ValueError, match="skin_min"):
+        Engine(fast, ContactLaw(), dt=DT, skin=1e-3, skin_min=2e-3)
 
 
 def test_one_and_two_threads_are_bit_identical(rng):

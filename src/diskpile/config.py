@@ -327,7 +327,12 @@ class IntegrationConfig(Section):
     dt : float
         Time step [s], > 0 and at most 1/20 of the shortest normal contact duration.
     skin_dmax : float
-        Verlet skin in units of the largest diameter [-], > 0.
+        Largest Verlet skin in units of the largest diameter [-], > 0.
+    skin_min_dmax : float
+        Smallest Verlet skin [-], > 0 and <= ``skin_dmax``. Between the two the engine
+        sizes the skin at each neighbour-list build to the fastest disk (about
+        ``diskpile.engine.REBUILD_STEPS`` steps between builds), so a pile at rest lists
+        few more pairs than it has contacts; equal values give a fixed skin.
     threads : int
         Number of threads of the numba engine, >= 1.
     diag_every : int
@@ -337,6 +342,7 @@ class IntegrationConfig(Section):
     key: ClassVar[str] = "integration"
     dt: float = _field(3.16e-7, POSITIVE)
     skin_dmax: float = _field(0.1, POSITIVE)
+    skin_min_dmax: float = _field(0.01, POSITIVE)
     threads: int = _field(1, AT_LEAST_ONE)
     diag_every: int = _field(1000, AT_LEAST_ONE)
 
@@ -531,6 +537,10 @@ class RunConfig(Section):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if not self.integration.skin_min_dmax <= self.integration.skin_dmax:
+            raise ConfigError(
+                f"integration.skin_min_dmax = {self.integration.skin_min_dmax!r}: must be "
+                f"<= integration.skin_dmax = {self.integration.skin_dmax!r}")
         t_contact = shortest_contact_duration(self.contact_law(), self.particles.masses)
         limit = t_contact / MIN_STEPS_PER_CONTACT
         if not self.integration.dt <= limit:
@@ -550,8 +560,13 @@ class RunConfig(Section):
 
     @property
     def skin(self) -> float:
-        """Verlet skin [m]."""
+        """Largest Verlet skin [m]."""
         return self.integration.skin_dmax * self.d_max
+
+    @property
+    def skin_min(self) -> float:
+        """Smallest Verlet skin [m]."""
+        return self.integration.skin_min_dmax * self.d_max
 
     @property
     def units(self) -> Units:

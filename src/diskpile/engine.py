@@ -23,6 +23,10 @@ from .errors import DiskpileError
 from .law import ContactLaw
 from .state import ContactForces, Neighbors, State
 
+#: the skin of a new neighbour list lasts about this many steps at the fastest disk's speed
+#: (a 495-disk list builds in ~10 steps' time, so builds then cost ~2 %)
+REBUILD_STEPS = 500
+
 
 class BlowUpError(DiskpileError, RuntimeError):
     """The integration became unphysical (non-finite values or a large overlap)."""
@@ -74,12 +78,19 @@ class Engine:
         dt: time step [s].
         gravity: acceleration of gravity [m/s^2]: a number g acting along -y, or a
             vector (gx, gy).
-        skin: Verlet skin [m]; default 0.1 x the largest diameter.
+        skin: largest Verlet skin [m]; default 0.1 x the largest diameter.
+        skin_min: smallest Verlet skin [m]; default skin / 10. Each neighbour-list build
+            sizes the skin to the fastest disk, ``2 * REBUILD_STEPS * v_max * dt`` within
+            [skin_min, skin], and a call of :meth:`step` rebuilds a list whose skin is
+            more than twice that size (a pile come to rest). Pass ``skin_min = skin`` for
+            a fixed skin. Forces never depend on the skin (pairs apart add nothing, the
+            rest keep their order), only the work per step does.
         threads: 1 runs the serial kernel; more runs the multithreaded twin (same bits).
     """
 
     def __init__(self, state: State, law: ContactLaw, dt: float, gravity: float = 10.0,
-                 skin: float | None = None, threads: int = 1):
+                 skin: float | None = None, threads: int = 1,
+                 skin_min: float | None = None):
         if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f"dt must be a positive number, got {dt!r}")
         if threads < 1:
@@ -111,9 +122,13 @@ class Engine:
         self._force[:] = state.force
         self._torque[:] = state.torque
         nb = state.neighbors
+        self.skin_max = float(0.2 * state.radius.max() if skin is None else skin)
+        self.skin_min = float(self.skin_max / 10 if skin_min is None else skin_min)
+        if not 0 < self.skin_min <= self.skin_max:
+            raise ValueError(f"skin_min must lie in (0, skin = {self.skin_max:g}], "
+                             f"got {self.skin_min!r}")
         if nb is None or len(nb.ref_pos) != state.n:
-            self.skin = float(0.2 * state.radius.max() if skin is None
-                              else skin if nb is None else nb.skin)
+            self.skin = self._sized_skin()
             self._xi_base = np.zeros(state.n)
             if nb is not None:
                 self._pairs, self._xi = nb.pairs, nb.xi
@@ -123,7 +138,7 @@ class Engine:
             self._ft_base = np.zeros(state.n)
             self._compute_forces()
         else:
-            self.skin = float(nb.skin if skin is None else skin)
+            self.skin = float(nb.skin)
             self._pairs, self._shift = nb.pairs.copy(), nb.shift.copy()
             self._xi, self._xi_base = nb.xi.copy(), nb.xi_base.copy()
             self._ref = nb.ref_pos.copy()
@@ -133,7 +148,16 @@ class Engine:
             self._index()
 
     # -- neighbour list -----------------------------------------------------------------
+    def _sized_skin(self) -> float:
+        """The skin [m] for a list built now: ``2 * REBUILD_STEPS * v_max * dt`` within
+        [skin_min, skin_max]."""
+        vmax = float(np.sqrt(np.max(self._vel[:, 0]**2 + self._vel[:, 1]**2, initial=0.0)))
+        want = 2.0 * REBUILD_STEPS * vmax * self.dt
+        return float(min(self.skin_max, max(self.skin_min, want))) if math.isfinite(want) \
+            else self.skin_max
+
     def _rebuild(self):
+        self.skin = self._sized_skin()
         neighbors.fold(self._pos, self._image, self._width, self._height)
         pairs, shift = neighbors.build(self._pos, self._radius, self._width, self._height,
                                        self.skin)
@@ -191,6 +215,8 @@ class Engine:
         left = int(nsteps)
         if self.threads > 1:
             numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))
+        if left > 0 and not self._pending and self.skin > 2.0 * self._sized_skin():
+            self._rebuild()        # slowed down: a thinner skin lists fewer pairs
         while left > 0 or self._pending:
             done, status, disk = self._advance(left, self._pending, self.dt)
             left -= done

@@ -168,7 +168,7 @@ class Experiment:
     def _engine(self, state: State) -> Engine:
         c = self.cfg
         return Engine(state, self.law, dt=c.integration.dt, gravity=self.p["g"],
-                      skin=c.skin, threads=c.integration.threads)
+                      skin=c.skin, skin_min=c.skin_min, threads=c.integration.threads)
 
     @property
     def n_layers(self) -> int:
