@@ -144,6 +144,43 @@ def test_sigkill_at_seeded_moments_then_resume_is_bit_identical(often, tmp_path)
     assert sum(w for _, _, w in kills) >= 3, kills
 
 
+def _run_until_signalled(toml, out, signum) -> subprocess.CompletedProcess:
+    """Start ``diskpile run``, send ``signum`` once its deposition is under way, wait."""
+    proc = subprocess.Popen([sys.executable, "-m", "diskpile.cli.main", "run", str(toml),
+                             "--out", str(out)], stderr=subprocess.PIPE)
+    seen = b""
+    while b"deposit:" not in seen and proc.poll() is None:
+        seen += proc.stderr.read1(4096)
+    time.sleep(0.3)
+    proc.send_signal(signum)
+    err = seen + proc.stderr.read()
+    proc.wait(timeout=60)
+    return subprocess.CompletedProcess(proc.args, proc.returncode, b"", err)
+
+
+def test_sigterm_and_sigint_checkpoint_then_resume_is_bit_identical(small_cfg, tmp_path):
+    """With no regular checkpoint due, SIGTERM and then SIGINT each stop the run at the next
+    check after writing its state (exit 143, 130, one line); the resumed run ends bit for
+    bit as an uninterrupted one."""
+    cfg = dataclasses.replace(small_cfg, output=config.OutputConfig(10**9))
+    toml = tmp_path / "never.toml"
+    toml.write_text(config.dumps(cfg))
+    want = Experiment(config.load(toml), tmp_path / "ref", quiet=True).run().run.path
+    out = tmp_path / "out"
+    steps = []
+    for signum, code in ((signal.SIGTERM, 143), (signal.SIGINT, 130)):
+        done = _run_until_signalled(toml, out, signum)
+        assert done.returncode == code, done.stderr[-500:]
+        line = done.stderr.decode().strip().splitlines()[-1]
+        assert line.startswith(f"diskpile: stopped by {signal.Signals(signum).name} at step")
+        run = load_run(out / "run.h5")
+        assert run.status == "running" and f"at step {run.current.step};" in line
+        steps.append(run.current.step)
+    assert 0 < steps[0] < steps[1]
+    assert main(["run", str(toml), "--out", str(out), "--quiet"]) == 0
+    assert_same_run(out / "run.h5", want)
+
+
 #: every direct write in the package: the atomic helpers themselves, the figures' temporary
 #: files (renamed into place) and the run folder's lock (no content)
 DIRECT_WRITES = re.compile(r"\.write_text\(|\.write_bytes\(|savefig\(|to_csv\(|np\.save|"

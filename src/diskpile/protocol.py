@@ -14,13 +14,18 @@ rewritten atomically with status "running" and the current state; a run started 
 the same folder resumes from it and reaches bit-identical final states (the random release
 positions of layer k come from a generator seeded by (seed, k), and chunk boundaries fall
 on fixed multiples of the check interval). A relaxation that does not reach rest within
-``relax.max_time`` ends the run with status "not_at_rest".
+``relax.max_time`` ends the run with status "not_at_rest". SIGINT or SIGTERM (in the main
+thread) stops a run at the next check, after a checkpoint of that moment, by raising
+:class:`Interrupted`: no work since the last regular checkpoint is lost.
 """
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import math
+import signal
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,7 +37,7 @@ from . import config as config_mod
 from .config import RunConfig
 from .deposit import draw_radii, release_positions
 from .engine import Diagnostics, Engine, diagnostics
-from .errors import DiskpileError
+from .errors import DiskpileError, Interrupted
 from .io import Run, load_run, remove_stale_temporaries, write_run
 from .relax import rest_criteria
 from .box import Box
@@ -48,6 +53,29 @@ RUN_FILE = "run.h5"
 
 class RunError(DiskpileError):
     """The protocol cannot start or continue (one-line message)."""
+
+
+@contextlib.contextmanager
+def _stop_on_signals():
+    """Within: SIGINT and SIGTERM append their number to the yielded list instead of
+    stopping the process (a second SIGINT interrupts at once); in threads other than the
+    main one (where handlers cannot be set) the list stays empty."""
+    stop: list = []
+    if threading.current_thread() is not threading.main_thread():
+        yield stop
+        return
+
+    def handler(signum, frame):
+        if stop and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        stop.append(signum)
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield stop
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
 
 
 @dataclass(frozen=True)
@@ -134,7 +162,8 @@ class Experiment:
                 self._resume(old)
             else:
                 self._fresh()
-            self._loop()
+            with _stop_on_signals() as stop:
+                self._loop(stop)
             return Outcome(self.path, load_run(self.path))
 
     # -- set-up -------------------------------------------------------------------------
@@ -198,7 +227,9 @@ class Experiment:
         self.p["last_release"] = t
 
     # -- the loop -----------------------------------------------------------------------
-    def _loop(self):
+    def _loop(self, stop: list):
+        """Step check by check until the protocol ends; ``stop`` (a list) receives the
+        number of a signal that asks to stop at the next check."""
         every = self.cfg.relax.check_every
         wall0 = time.perf_counter() - self.p["wall"]
         bar = None
@@ -217,10 +248,13 @@ class Experiment:
                 if self.p["stage"] != stage:
                     bar.close()
                     bar = None
-                if self.p["stage"] is not None and \
-                        d.step - self.p["last_checkpoint"] >= self.cfg.output.checkpoint_every:
-                    self.p["last_checkpoint"] = d.step
+                due = d.step - self.p["last_checkpoint"] >= self.cfg.output.checkpoint_every
+                if self.p["stage"] is not None and (due or stop):
+                    if due:      # a stop's checkpoint leaves the schedule as it was
+                        self.p["last_checkpoint"] = d.step
                     self._write("running")
+                if stop and self.p["stage"] is not None:
+                    raise Interrupted(stop[0], self.path, d.step)
         finally:
             if bar is not None:
                 bar.close()

@@ -18,7 +18,7 @@ import sys
 import traceback
 from collections.abc import Sequence
 
-from diskpile.errors import DiskpileError
+from diskpile.errors import DiskpileError, Interrupted
 
 __all__ = ["COMMANDS", "CLIError", "build_parser", "main"]
 
@@ -63,6 +63,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.run(args) or 0
+    except Interrupted as stopped:
+        print(f"diskpile: {stopped}", file=sys.stderr)
+        return 128 + stopped.signum
     except KeyboardInterrupt:
         print("diskpile: interrupted", file=sys.stderr)
         return 130

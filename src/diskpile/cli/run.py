@@ -5,8 +5,9 @@
 Writes DIR/run.h5 (checkpointed every output.checkpoint_every steps). Started again with
 the same CONFIG and DIR, it resumes an interrupted run from its last checkpoint; a
 finished run is only summarised. Exit status 0 at rest, 1 when a relaxation ends
-"not at rest", 2 on bad input or a failed write (the last checkpoint is kept), 130 when
-interrupted (resume by running it again).
+"not at rest", 2 on bad input or a failed write (the last checkpoint is kept). SIGINT
+(Ctrl-C) or SIGTERM stops it at the next check after a checkpoint of that moment: exit
+130 or 143; resume by running it again.
 With --backend lammps the protocol runs on LAMMPS (``mpirun -np N lmp``, or
 --lammps-command) in DIR/lammps/ and is stored in the same DIR/run.h5 (docs/lammps.md);
 an interrupted LAMMPS run starts again from the beginning.
