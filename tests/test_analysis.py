@@ -121,3 +121,24 @@ def test_too_few_interior_slices_name_the_options(reference, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1
     assert "interior slice" in err and "--slice-dmax" in err and "--margin-dmax" in err
+
+
+def test_a_failed_frozen_solve_leaves_the_rest_of_the_analysis(reference, monkeypatch):
+    """When the load drives a mechanism of the frozen network (seen at mu = 0.05), the
+    measurement and the other theories stand; the frozen predictions are NaN with the
+    solver's reason among the warnings."""
+    import math
+
+    from diskpile.theory import frozen
+
+    def mechanism(*args, **kwargs):
+        raise frozen.FrozenError("frozen network: relative residual 0.4 > 1e-06 (the load "
+                                 "drives a mechanism of the network)")
+
+    monkeypatch.setattr(frozen, "solve", mechanism)
+    r, rows = analyse(reference, SMALL_PILE)
+    assert math.isnan(r["youngs_modulus_frozen_network"]) and math.isfinite(r["youngs_modulus"])
+    assert r["frozen_network"] == {"error": "frozen network: relative residual 0.4 > 1e-06 "
+                                            "(the load drives a mechanism of the network)"}
+    assert any("of the network): its predictions are NaN" in w for w in r["warnings"])
+    assert math.isfinite(r["youngs_modulus_voigt"]) and len(rows) >= 5

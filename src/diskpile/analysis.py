@@ -200,6 +200,23 @@ def _measure(before: Frame, after: Frame, geo: _Geometry) -> tuple[dict, list]:
     return numbers, rows
 
 
+def _frozen(before: Frame, dg: float, law, geo: _Geometry) -> tuple[dict, dict]:
+    """The frozen network's prediction measured as the DEM's increments, and its solve's
+    facts; when the load drives a mechanism of the network (the solve raises), NaN
+    predictions and the solver's one-line reason under "error"."""
+    try:
+        res = frozen.solve(before, dg, law)
+    except frozen.FrozenError as err:
+        nan = float("nan")
+        return ({k: nan for k in ("poisson_ratio", "youngs_modulus", "C22", "C12",
+                                  "strain_fluctuation")} | {"fits": {}}, {"error": str(err)})
+    frz, _ = _measure(before, frozen.frozen_after_frame(before, res), geo)
+    return frz, {"n_sliding": int(res.n_sliding), "unsupported": int(np.size(res.unsupported)),
+                 "local_modes": int(res.local_modes),
+                 "collective_modes": int(res.collective_modes),
+                 "residual": float(res.residual), "fits": frz["fits"]}
+
+
 def contact_changes(before: Frame, after: Frame, mu: float, mu_base: float) -> dict:
     """Contacts opened, closed and at the Coulomb limit between two frames."""
     def keys(fr):
@@ -247,8 +264,7 @@ def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, 
     geo = _Geometry(tess, h, gamma, rho_in, h_mass, d_max, stress_unit, options)
     dem, rows = _measure(before, after, geo)
     dg = g_a - g_b
-    frozen_res = frozen.solve(before, dg, law)
-    frz, _ = _measure(before, frozen.frozen_after_frame(before, frozen_res), geo)
+    frz, frozen_info = _frozen(before, dg, law, geo)
     fits = dem["fits"]
     nu, C22, E = dem["poisson_ratio"], dem["C22"], dem["youngs_modulus"]
 
@@ -297,11 +313,7 @@ def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, 
         "C22_frozen_network": frz["C22"], "C12_frozen_network": frz["C12"],
         "strain_fluctuation_frozen_network": frz["strain_fluctuation"],
         "ratio_frozen_network_to_measured": frz["youngs_modulus"] / E,
-        "frozen_network": {"n_sliding": int(frozen_res.n_sliding),
-                           "unsupported": int(np.size(frozen_res.unsupported)),
-                           "local_modes": int(frozen_res.local_modes),
-                           "collective_modes": int(frozen_res.collective_modes),
-                           "residual": float(frozen_res.residual), "fits": frz["fits"]},
+        "frozen_network": frozen_info,
         "poisson_ratio_voigt": th["voigt"].nu, "youngs_modulus_voigt": th["voigt"].E,
         "youngs_modulus_voigt_paper_formula": th["voigt_paper_formula"].E,
         "poisson_ratio_voigt_paper_formula": th["voigt_paper_formula"].nu,
@@ -328,10 +340,11 @@ def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, 
     changed = results["opened"] + results["closed"] + results["sliding_after"]
     results["elastic_response"] = bool(changed <= options.max_changed_fraction
                                        * results["contacts_before"])
-    results["warnings"] = [] if results["elastic_response"] else [
+    results["warnings"] = ([] if results["elastic_response"] else [
         f"response not elastic: {results['opened']} contacts opened, {results['closed']} "
         f"closed, {results['sliding_after']} slid (of {results['contacts_before']}); the "
-        "elastic constants are fitted to a partly plastic response"]
+        "elastic constants are fitted to a partly plastic response"]) + (
+        [f"{frozen_info['error']}: its predictions are NaN"] if "error" in frozen_info else [])
     results["si"] = {
         "slope_dsigma11_N_per_m2": results["slope_dsigma11"] * stress_slope,
         "slope_dsigma22_N_per_m2": results["slope_dsigma22"] * stress_slope,
