@@ -158,8 +158,10 @@ def bench(st: State, threads_list, steps: int, reps: int):
 
 def pile_facts(st: State) -> dict:
     d = diagnostics(st, ContactLaw(), G)
+    eng = Engine(st, ContactLaw(), DT)
+    eng.step(1)          # the list the timed steps use (its skin sized to the pile at rest)
     return {"disks": st.n, "contacts": d.contacts, "base": d.base_contacts,
-            "pairs": len(st.neighbors.pairs), "skin": Engine(st, ContactLaw(), DT).skin,
+            "pairs": len(eng.state().neighbors.pairs), "skin": eng.skin,
             "width": st.box.width, "max_speed": d.max_speed, "unbalanced": d.unbalanced}
 
 

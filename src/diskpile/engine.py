@@ -96,7 +96,7 @@ class Engine:
         if threads < 1:
             raise ValueError(f"threads must be >= 1, got {threads!r}")
         self.law = law
-        self.dt = float(dt)
+        self._dt = float(dt)
         self.set_gravity(gravity)
         self.threads = int(threads)
         self.box = state.box
@@ -106,14 +106,16 @@ class Engine:
         self._time = float(state.time)
         self._step = int(state.step)
         self._pending = False
-        for name in ("image", "theta", "mass", "inertia"):
+        for name in ("image", "mass", "inertia"):
             setattr(self, "_" + name, np.array(getattr(state, name), copy=True))
         self._radius = np.array(state.radius, copy=True)
         self._lim = kernel.overlap_limit(self._radius)
         # the packed records the kernels run on, and named views of their columns
         self._D = kernel.pack_disks(state.pos, state.vel, state.omega, state.radius,
-                                    1.0 / self._mass, 1.0 / self._inertia)
+                                    self._mass, self._inertia, self._dt)
         self._A = np.zeros((state.n, kernel.FORCE_FIELDS))
+        self._theta = self._A[:, kernel.TH]
+        self._theta[:] = state.theta
         self._pos = self._D[:, kernel.X:kernel.Y + 1]
         self._vel = self._D[:, kernel.VX:kernel.VY + 1]
         self._omega = self._D[:, kernel.W]
@@ -180,8 +182,21 @@ class Engine:
         """Chunks of disks, one per thread actually used."""
         return max(1, min(self.threads, numba.config.NUMBA_NUM_THREADS))
 
+    @property
+    def dt(self) -> float:
+        """Time step [s]; setting it re-derives the kick factors of the disk record."""
+        return self._dt
+
+    @dt.setter
+    def dt(self, value: float):
+        if not (value > 0 and math.isfinite(value)):
+            raise ValueError(f"dt must be a positive number, got {value!r}")
+        self._dt = float(value)
+        self._D[:, kernel.KM], self._D[:, kernel.KI] = kernel.kick_factors(
+            self._dt, self._mass, self._inertia)
+
     def _advance(self, nsteps: int, pending: bool, dt: float):
-        return kernel.advance(self._D, self._A, self._theta, self._mass, self._idx, self._xi,
+        return kernel.advance(self._D, self._A, self._mass, self._idx, self._xi,
                               self._fn, self._ft, self._xi_base, self._fn_base,
                               self._ft_base, self._ref, self._height, self._g, self._law, dt,
                               0.5 * self.skin, self._lim, nsteps, pending,

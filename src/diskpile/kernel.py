@@ -69,24 +69,32 @@ def contact_law(delta, vn, vt, xi, eta_n, kn, kt, eta_t, mu, dt):
 
 
 @jit()
-def pair_contact(dx, dy, d2, rs, gx0, gy0, w, mi, mj, xi, kn, kt, eta_c, eta_t, mu, coef,
-                 dt):
+def pair_eta(mass, i, j, eta_c, coef):
+    """The normal dashpot [kg/s] of pair (i, j): eta_c, or with a restitution coefficient
+    (coef > 0) coef * sqrt(reduced mass), the masses gathered only then."""
+    if coef > 0.0:
+        mi = mass[i]
+        mj = mass[j]
+        return coef * math.sqrt(mi * mj / (mi + mj))
+    return eta_c
+
+
+@jit()
+def pair_contact(dx, dy, d2, rs, gx0, gy0, w, xi, kn, kt, eta_n, eta_t, mu, dt):
     """Contact of a touching pair (d2 < rs^2), scalars only.
 
     Args:
         dx, dy: separation x_j - x_i [m]; d2 = dx^2 + dy^2; rs = r_i + r_j [m].
         gx0, gy0: v_i - v_j [m/s]; w = omega_i r_i + omega_j r_j [m/s].
-        mi, mj: masses [kg] (used when coef > 0: eta_n = coef * sqrt(mi mj / (mi + mj))).
-        xi: spring [m]; the rest as :func:`contact_law`, eta_c the constant eta_n.
+        xi: spring [m]; the rest as :func:`contact_law` (eta_n from :func:`pair_eta`).
 
     Returns:
         (fx, fy force on i [N], fn [N], ft [N], new xi [m], overlap [m]).
     """
     d = math.sqrt(d2)
-    inv_d = 1.0 / d
+    inv_d = d * (1.0 / d2)      # the division runs beside the square root, not after it
     nx = dx * inv_d
     ny = dy * inv_d
-    eta_n = coef * math.sqrt(mi * mj / (mi + mj)) if coef > 0.0 else eta_c
     # the contact points move apart at g + w (-ny, nx): projected on n the spin drops out,
     # projected on t = (-ny, nx) it adds w (|n| = 1)
     fn, ft, xi_new = contact_law(rs - d, fma(gx0, nx, gy0 * ny),
@@ -96,23 +104,31 @@ def pair_contact(dx, dy, d2, rs, gx0, gy0, w, mi, mj, xi, kn, kt, eta_c, eta_t, 
 
 
 #: columns of the packed disk record ``D`` (N, 8): position, velocity, angular velocity,
-#: radius, 1/m, 1/I; and of the force record ``A`` (N, 4): force, torque (and padding).
-#: A disk's kinematics sit in one 64-byte row, so the pair loop gathers a neighbour from
-#: one cache line (measured 1.26x on the whole step against separate (N, 2)/(N,) arrays).
-X, Y, VX, VY, W, R, IM, II = range(8)
-FX, FY, TQ = range(3)
+#: radius, and the half-kick factors (dt/2)/m, (dt/2)/I; and of the force record ``A``
+#: (N, 4): force, torque, angle. A disk's kinematics sit in one 64-byte row, so the pair
+#: loop gathers a neighbour from one cache line (measured 1.26x on the whole step against
+#: separate (N, 2)/(N,) arrays), and a kick or drift touches two rows.
+X, Y, VX, VY, W, R, KM, KI = range(8)
+FX, FY, TQ, TH = range(4)
 DISK_FIELDS, FORCE_FIELDS = 8, 4
 
 
-def pack_disks(pos, vel, omega, radius, inv_mass, inv_inertia) -> np.ndarray:
-    """The packed disk record (N, 8) from the separate arrays (see :data:`X` ...)."""
+def kick_factors(dt, mass, inertia) -> tuple[np.ndarray, np.ndarray]:
+    """(N,) half-kick factors (dt/2) * (1/m) [s/kg] and (dt/2) * (1/I) [s/(kg m^2)], rounded
+    as the step loops once computed them."""
+    half = 0.5 * float(dt)
+    return half * (1.0 / np.asarray(mass)), half * (1.0 / np.asarray(inertia))
+
+
+def pack_disks(pos, vel, omega, radius, mass, inertia, dt) -> np.ndarray:
+    """The packed disk record (N, 8) from the separate arrays (see :data:`X` ...) for
+    time step ``dt`` [s]."""
     d = np.zeros((len(radius), DISK_FIELDS))
     d[:, X:Y + 1] = pos
     d[:, VX:VY + 1] = vel
     d[:, W] = omega
     d[:, R] = radius
-    d[:, IM] = inv_mass
-    d[:, II] = inv_inertia
+    d[:, KM], d[:, KI] = kick_factors(dt, mass, inertia)
     return d
 
 
@@ -157,9 +173,8 @@ def index(pairs, shift, width, height, n, nchunk) -> PairIndex:
     """
     pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
     row = np.searchsorted(pairs[:, 0], np.arange(n + 1))
-    bounds, cross_start, cross = chunks(pairs, row, nchunk)
+    bounds, cross_start, cross, owner = chunks(pairs, row, nchunk)
     npairs = len(pairs)
-    owner = np.repeat(np.arange(nchunk), np.diff(bounds))
     inside = pairs[:, 1] < bounds[owner[pairs[:, 0]] + 1]   # a prefix of each row
     split = row[:-1] + np.bincount(pairs[inside, 0], minlength=n)
     return PairIndex(np.ascontiguousarray(pairs[:, 0], dtype=np.uint32),
@@ -171,12 +186,13 @@ def index(pairs, shift, width, height, n, nchunk) -> PairIndex:
                      np.zeros(npairs), np.zeros(npairs), np.zeros(npairs, np.int8))
 
 
-def _advance(D, A, theta, mass, pi, pj, row, split, psx, psy, xi, fn, ft, xi_base, fn_base,
+def _advance(D, A, mass, pi, pj, row, split, psx, psy, xi, fn, ft, xi_base, fn_base,
              ft_base, ref_pos, height, gravity, law, dt, half_skin, lim, nsteps,
              forces_pending, bounds, cross_start, cross, pfx, pfy, touch):
     """The step loop, written once and compiled twice (serially and multithreaded).
 
-    ``D`` and ``A`` are the flattened records (see :data:`X`). Disks are split into
+    ``D`` and ``A`` are the flattened records (see :data:`X`); their kick factors are for
+    ``dt``, and ``dt = 0`` evaluates forces without kicks or drift. Disks are split into
     contiguous chunks ``bounds[t]:bounds[t+1]``, one per thread (one chunk when serial).
     Each step is three loops over chunks:
 
@@ -199,7 +215,7 @@ def _advance(D, A, theta, mass, pi, pj, row, split, psx, psy, xi, fn, ft, xi_bas
     nchunk = bounds.shape[0] - 1
     kn, kt, eta_c, eta_t, mu, mu_b, coef = law[0], law[1], law[2], law[3], law[4], \
         law[5], law[7]
-    half_dt = 0.5 * dt
+    kick = dt > 0.0
     h2 = half_skin * half_skin
     gx = gravity[0]
     gy = gravity[1]
@@ -225,11 +241,12 @@ def _advance(D, A, theta, mass, pi, pj, row, split, psx, psy, xi, fn, ft, xi_bas
                         xi[p] = fn[p] = ft[p] = 0.0
                         touch[p] = 0
                         continue
-                    fx, fy, fn[p], f_t, xi[p], delta = pair_contact(
+                    fx, fy, f_n, f_t, xi[p], delta = pair_contact(
                         dx, dy, d2, rs, D[a + VX] - D[b + VX], D[a + VY] - D[b + VY],
-                        fma(D[b + W], rj, D[a + W] * ri), mass[i], mass[j], xi[p], kn, kt,
-                        eta_c, eta_t, mu, coef, dt)
+                        fma(D[b + W], rj, D[a + W] * ri), xi[p], kn, kt,
+                        pair_eta(mass, i, j, eta_c, coef), eta_t, mu, dt)
                     ft[p] = f_t
+                    fn[p] = f_n
                     pfx[p] = fx
                     pfy[p] = fy
                     c = FORCE_FIELDS * j
@@ -243,7 +260,7 @@ def _advance(D, A, theta, mass, pi, pj, row, split, psx, psy, xi, fn, ft, xi_bas
                 for i in range(bounds[t], hi):
                     a = DISK_FIELDS * i
                     c = FORCE_FIELDS * i
-                    xi_, yi, ri, mi = D[a + X], D[a + Y], D[a + R], mass[i]
+                    xi_, yi, ri = D[a + X], D[a + Y], D[a + R]
                     vxi, vyi, wri = D[a + VX], D[a + VY], D[a + W] * ri
                     fxi, fyi, tqi = A[c + FX], A[c + FY], A[c + TQ]
                     bad = False
@@ -258,10 +275,11 @@ def _advance(D, A, theta, mass, pi, pj, row, split, psx, psy, xi, fn, ft, xi_bas
                         if not d2 < rs * rs:
                             xi[p] = fn[p] = ft[p] = 0.0
                             continue
-                        fx, fy, fn[p], f_t, xi[p], delta = pair_contact(
+                        fx, fy, f_n, f_t, xi[p], delta = pair_contact(
                             dx, dy, d2, rs, vxi - D[b + VX], vyi - D[b + VY],
-                            fma(D[b + W], rj, wri), mi, mass[j], xi[p], kn, kt, eta_c, eta_t,
-                            mu, coef, dt)
+                            fma(D[b + W], rj, wri), xi[p], kn, kt,
+                            pair_eta(mass, i, j, eta_c, coef), eta_t, mu, dt)
+                        fn[p] = f_n
                         ft[p] = f_t
                         fxi += fx
                         fyi += fy
@@ -281,7 +299,7 @@ def _advance(D, A, theta, mass, pi, pj, row, split, psx, psy, xi, fn, ft, xi_bas
                     # the base (a wall at y = 0), after all pairs
                     delta = ri - yi
                     if has_base and delta > 0.0:
-                        eta_n = coef * math.sqrt(mi) if coef > 0.0 else eta_c
+                        eta_n = coef * math.sqrt(mass[i]) if coef > 0.0 else eta_c
                         fnb, ftb, xi_base[i] = contact_law(delta, -vyi, vxi + wri,
                                                            xi_base[i], eta_n, kn, kt, eta_t,
                                                            mu_b, dt)
@@ -296,13 +314,10 @@ def _advance(D, A, theta, mass, pi, pj, row, split, psx, psy, xi, fn, ft, xi_bas
                     A[c + FX] = fxi
                     A[c + FY] = fyi
                     A[c + TQ] = tqi
-                    # closing half kick
-                    vx = fma(half_dt * D[a + IM], fxi, vxi)
-                    vy = fma(half_dt * D[a + IM], fyi, vyi)
-                    w = fma(half_dt * D[a + II], tqi, D[a + W])
-                    D[a + VX] = vx
-                    D[a + VY] = vy
-                    D[a + W] = w
+                    if kick:       # closing half kick
+                        D[a + VX] = fma(D[a + KM], fxi, vxi)
+                        D[a + VY] = fma(D[a + KM], fyi, vyi)
+                        D[a + W] = fma(D[a + KI], tqi, D[a + W])
                     if bad and first == n:
                         first = i
                 flag[t] = first
@@ -318,9 +333,9 @@ def _advance(D, A, theta, mass, pi, pj, row, split, psx, psy, xi, fn, ft, xi_bas
             for i in range(bounds[t], bounds[t + 1]):
                 a = DISK_FIELDS * i
                 c = FORCE_FIELDS * i
-                vx = fma(half_dt * D[a + IM], A[c + FX], D[a + VX])
-                vy = fma(half_dt * D[a + IM], A[c + FY], D[a + VY])
-                w = fma(half_dt * D[a + II], A[c + TQ], D[a + W])
+                vx = fma(D[a + KM], A[c + FX], D[a + VX])
+                vy = fma(D[a + KM], A[c + FY], D[a + VY])
+                w = fma(D[a + KI], A[c + TQ], D[a + W])
                 D[a + VX] = vx
                 D[a + VY] = vy
                 D[a + W] = w
@@ -328,7 +343,7 @@ def _advance(D, A, theta, mass, pi, pj, row, split, psx, psy, xi, fn, ft, xi_bas
                 y = fma(dt, vy, D[a + Y])
                 D[a + X] = x
                 D[a + Y] = y
-                theta[i] = fma(dt, w, theta[i])
+                A[c + TH] = fma(dt, w, A[c + TH])
                 A[c + FX] = mass[i] * gx
                 A[c + FY] = mass[i] * gy
                 A[c + TQ] = 0.0
@@ -359,14 +374,15 @@ _advance_serial = jit()(_variant(_advance, "_advance_serial"))
 _advance_par = jit(parallel=True)(_variant(_advance, "_advance_par"))
 
 
-def advance(D, A, theta, mass, idx, xi, fn, ft, xi_base, fn_base, ft_base, ref_pos, height,
+def advance(D, A, mass, idx, xi, fn, ft, xi_base, fn_base, ft_base, ref_pos, height,
             gravity, law, dt, half_skin, lim, nsteps, forces_pending, parallel):
     """Take up to ``nsteps`` velocity-Verlet steps.
 
     Args:
-        D, A: (N, 8) disk and (N, 4) force records (:func:`pack_disks`), updated in place;
-            A holds the forces [N] and torques [N m] of the last evaluation.
-        theta: (N,) angles [rad]; mass: (N,) masses [kg].
+        D, A: (N, 8) disk and (N, 4) force records (:func:`pack_disks`, kick factors for
+            ``dt``), updated in place; A holds the forces [N] and torques [N m] of the
+            last evaluation and the angles [rad].
+        mass: (N,) masses [kg].
         idx: the :class:`PairIndex` of the neighbour list.
         xi, fn, ft; xi_base, fn_base, ft_base: pair and base springs [m] and forces [N].
         ref_pos: (N, 2) positions at the last build; half_skin: skin/2 [m].
@@ -389,7 +405,7 @@ def advance(D, A, theta, mass, idx, xi, fn, ft, xi_base, fn_base, ft_base, ref_p
         whose drift is done and whose forces are pending.
     """
     step_loop = _advance_par if parallel else _advance_serial
-    return step_loop(D.reshape(-1), A.reshape(-1), theta, mass, *idx[:6], xi, fn, ft, xi_base,
+    return step_loop(D.reshape(-1), A.reshape(-1), mass, *idx[:6], xi, fn, ft, xi_base,
                      fn_base, ft_base, ref_pos, height, gravity, law, dt, half_skin, lim,
                      nsteps, forces_pending, *idx[6:])
 
@@ -421,11 +437,11 @@ def compute_forces(pos, vel, omega, radius, mass, inertia, force, torque, pairs,
         The first flagged disk (an overlap over :func:`overlap_limit`), or -1.
     """
     n = len(radius)
-    D = pack_disks(pos, vel, omega, radius, 1.0 / mass, 1.0 / inertia)
+    D = pack_disks(pos, vel, omega, radius, mass, inertia, dt)
     A = np.zeros((n, FORCE_FIELDS))
     gravity_forces(A, mass, gravity)
     idx = index(pairs, shift, width, height, n, nchunk)
-    done, status, disk = advance(D, A, np.zeros(n), mass, idx, xi, fn, ft, xi_base, fn_base,
+    done, status, disk = advance(D, A, mass, idx, xi, fn, ft, xi_base, fn_base,
                                  ft_base, pos, height, gravity, law, dt, 0.0,
                                  overlap_limit(radius), 0, True, nchunk > 1)
     vel[:] = D[:, VX:VY + 1]
@@ -444,7 +460,8 @@ def chunks(pairs, row, nchunk):
         pairs: (P, 2) int64 sorted by (i, j); row: (N+1,) first pair of each disk i.
 
     Returns:
-        (bounds (nchunk+1,), cross_start (nchunk+1,), cross (C,) pair indices).
+        (bounds (nchunk+1,), cross_start (nchunk+1,), cross (C,) pair indices, owner (N,)
+        the chunk of each disk).
     """
     n = row.shape[0] - 1
     npairs = pairs.shape[0]
@@ -475,4 +492,4 @@ def chunks(pairs, row, nchunk):
         if owner[pairs[p, 0]] != t:
             cross[fill[t]] = p
             fill[t] += 1
-    return bounds, cross_start, cross
+    return bounds, cross_start, cross, owner
