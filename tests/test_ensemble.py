@@ -10,7 +10,8 @@ from matplotlib.collections import PolyCollection
 
 from diskpile.analysis import Options
 from diskpile.cli.main import main
-from diskpile.ensemble import MAIN_KEYS, binned_rows, mean_results, run_ensemble
+from diskpile.ensemble import (MAIN_KEYS, binned_rows, elastic_piles, mean_results,
+                               run_ensemble, summarise)
 from diskpile.report.figures import PROFILE_FIGURES, fig_poisson
 
 from conftest import SMALL
@@ -33,6 +34,7 @@ def test_results_json(ensemble):
     assert stored["seeds"] == list(SEEDS)
     assert set(stored["piles"]) == {"3", "4"}
     assert stored["status"] == {"3": "complete", "4": "complete"}
+    assert stored["excluded"] == {}
     assert_config_and_version(stored)
     for key in MAIN_KEYS:
         s = stored[key]
@@ -152,3 +154,19 @@ def test_cli_zero_seeds(tmp_path, capsys):
     assert main(["reproduce", str(SMALL), "--seeds", "0", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("diskpile: error: --seeds")
+
+
+def test_partly_plastic_piles_are_left_out_of_the_statistics():
+    """A pile whose gravity change opened or closed many contacts (seen: seed 5 of the
+    paper ensemble, E' = 41 against 6,000-12,000 for the others) is listed, not averaged."""
+    piles = {1: {"youngs_modulus": 8000.0, "elastic_response": True, "warnings": []},
+             5: {"youngs_modulus": 41.0, "elastic_response": False,
+                 "warnings": ["response not elastic: 13 contacts opened"]},
+             7: {"youngs_modulus": 9000.0, "elastic_response": True, "warnings": []}}
+    kept, excluded = elastic_piles(piles)
+    assert [p["youngs_modulus"] for p in kept] == [8000.0, 9000.0]
+    assert excluded == {"5": "response not elastic: 13 contacts opened"}
+    assert summarise(kept)["youngs_modulus"]["mean"] == 8500.0
+    # all plastic: nothing better to average, all kept
+    kept, excluded = elastic_piles({5: piles[5]})
+    assert len(kept) == 1 and excluded == {}

@@ -25,8 +25,8 @@ from .analysis import Options, slices_csv
 from .config import RunConfig
 from .io import atomic_write_text
 
-__all__ = ["MAIN_KEYS", "binned_rows", "mean_results", "paper_value", "run_ensemble",
-           "seed_folder", "summarise"]
+__all__ = ["MAIN_KEYS", "binned_rows", "elastic_piles", "mean_results", "paper_value",
+           "run_ensemble", "seed_folder", "summarise"]
 
 #: the quantities of the ensemble's report table, in order
 MAIN_KEYS = ("area_fraction", "contacts_per_disk", "slope_dsigma11", "slope_dsigma22",
@@ -102,6 +102,24 @@ def _plain(v):
     if isinstance(v, np.floating):
         return float(v)
     return v
+
+
+def elastic_piles(piles: dict[int, dict]) -> tuple[list[dict], dict[str, str]]:
+    """The piles the statistics are taken over: those whose response to the gravity change
+    was elastic (``elastic_response``); a partly plastic one (contacts opened, closed or
+    sliding beyond the analysis' threshold: a local collapse can make E' 100x smaller) is
+    left out and listed as {seed: its warning}. When every pile is plastic all are kept.
+
+    Args:
+        piles: {seed: one pile's results}.
+
+    Returns:
+        (the piles kept, in seed order; {str(seed): reason} of those left out).
+    """
+    out = {str(s): "; ".join(p.get("warnings", [])) or "response not elastic"
+           for s, p in piles.items() if not p.get("elastic_response", True)}
+    kept = [p for s, p in piles.items() if str(s) not in out]
+    return (kept, out) if kept else (list(piles.values()), {})
 
 
 def summarise(piles: list[dict]) -> dict[str, dict]:
@@ -188,6 +206,9 @@ def _intro(summary: dict) -> list[str]:
     bad = [s for s, st in summary["status"].items() if st != "complete"]
     if bad:
         out.append(f"Piles not complete at rest: seeds {', '.join(bad)}.")
+    for s, why in summary.get("excluded", {}).items():
+        out.append(f"Left out of the statistics (its per-pile report stands): seed {s}, "
+                   f"{why}.")
     return out
 
 
@@ -248,8 +269,9 @@ def run_ensemble(cfg: RunConfig, out, seeds, jobs: int = 1, dt: float | None = N
 
     Returns:
         The contents of ``out/results.json``: {key: {"mean", "std", "n"}} of every numeric
-        key of the per-pile results, plus "seeds", "piles" ({seed: results}), "status"
-        ({seed: run status}), "config" (the resolved configuration as nested dicts, seed
+        key of the per-pile results over the elastic piles (:func:`elastic_piles`), plus
+        "seeds", "piles" ({seed: results}, all of them), "excluded" ({seed: why}),
+        "status" ({seed: run status}), "config" (the resolved configuration as nested dicts, seed
         aside), "version" and "slices" (:func:`binned_rows`).
     """
     seeds = [int(s) for s in seeds]
@@ -288,12 +310,13 @@ def run_ensemble(cfg: RunConfig, out, seeds, jobs: int = 1, dt: float | None = N
     from .report.figures import PROFILE_FIGURES, make_figures
 
     piles = [_plain(done[s][1]) for s in seeds]
-    rows = binned_rows(piles, options.slice_dmax)
-    summary = summarise(piles)
+    kept, excluded = elastic_piles(dict(zip(seeds, piles)))
+    rows = binned_rows(kept, options.slice_dmax)
+    summary = summarise(kept)
     summary.update(seeds=seeds, piles={str(s): p for s, p in zip(seeds, piles)},
-                   status={str(s): done[s][0] for s in seeds},
+                   status={str(s): done[s][0] for s in seeds}, excluded=excluded,
                    config=cfg.to_dict(), version=__version__, slices=rows)
-    figs = make_figures(None, mean_results(piles), rows, out / "figures", PROFILE_FIGURES)
+    figs = make_figures(None, mean_results(kept), rows, out / "figures", PROFILE_FIGURES)
     captions = _captions(summary, options.slice_dmax)
     atomic_write_text(out / "results.json", json.dumps(summary, indent=2) + "\n")
     atomic_write_text(out / "slices.csv", slices_csv(rows))
