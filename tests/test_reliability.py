@@ -151,7 +151,7 @@ def _run_until_signalled(toml, out, signum) -> subprocess.CompletedProcess:
     seen = b""
     while b"deposit:" not in seen and proc.poll() is None:
         seen += proc.stderr.read1(4096)
-    time.sleep(0.3)
+    time.sleep(0.2)
     proc.send_signal(signum)
     err = seen + proc.stderr.read()
     proc.wait(timeout=60)
@@ -162,7 +162,9 @@ def test_sigterm_and_sigint_checkpoint_then_resume_is_bit_identical(small_cfg, t
     """With no regular checkpoint due, SIGTERM and then SIGINT each stop the run at the next
     check after writing its state (exit 143, 130, one line); the resumed run ends bit for
     bit as an uninterrupted one."""
-    cfg = dataclasses.replace(small_cfg, output=config.OutputConfig(10**9))
+    # dt 1e-6 s: ~1.3 s of deposition, so both signals land in a running protocol
+    cfg = dataclasses.replace(small_cfg, output=config.OutputConfig(10**9),
+                              integration=dataclasses.replace(small_cfg.integration, dt=1e-6))
     toml = tmp_path / "never.toml"
     toml.write_text(config.dumps(cfg))
     want = Experiment(config.load(toml), tmp_path / "ref", quiet=True).run().run.path
