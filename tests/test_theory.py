@@ -25,8 +25,7 @@ def _hex_lattice_stress(eps, a=0.004, dt=1e-7):
         du = l - l0                                     # u_j - u_i
         g = -du / dt                                    # v_i - v_j, applied over one dt
         fx, fy, fn, ft, xi, delta = pair_contact(l[0], l[1], l @ l, 2 * a, g[0], g[1], 0.0,
-                                                 1.0, 1.0, 0.0, KN, KT, 0.0, 0.0, 1e9, 0.0,
-                                                 dt)
+                                                 0.0, KN, KT, 0.0, 0.0, 1e9, dt)
         sigma += np.outer([fx, fy], l) / area           # f on i ⊗ (x_j - x_i)
     return sigma
 
