@@ -114,3 +114,14 @@ def test_not_at_rest_ends_the_run(small_cfg, reference, tmp_path):
     assert run.stages["before"].attrs["status"] == "not_at_rest"
     assert run.progress["results"]["relax"]["steps"] == \
         native.progress["results"]["relax"]["steps"] == 2 * cfg.relax.check_every
+
+
+@pytest.mark.parametrize("backend", [[], ["--backend", "lammps"]], ids=["native", "lammps"])
+def test_progress_shows_what_holds_a_relaxation(backend, tmp_path, capsys):
+    """During a relaxation the progress bar shows the speed the rest rule bounds (the
+    fastest force-carrying disk), on both engines; the deposition's bar does not."""
+    assert main(["run", str(SMALL), "--out", str(tmp_path / "run"), *backend]) == 0
+    bars = [seg.strip() for seg in capsys.readouterr().err.split("\r")]
+    relax = [b for b in bars if b.startswith(("relax:", "relax_after:")) and "t=" in b]
+    assert relax and all(", carrying max " in b and b.endswith(" m/s]") for b in relax)
+    assert not any("carrying max" in b for b in bars if b.startswith("deposit:"))

@@ -137,6 +137,7 @@ class Experiment:
         self.stages = checked_stages(stages, start)
         self.start = start
         self.carry = dict(carry or {})
+        self.rest = None            # the rest criteria of the last check of a relaxation
         self.quiet = quiet
         self.toml = config_mod.dumps(cfg)
         self.law = cfg.contact_law()
@@ -283,6 +284,7 @@ class Experiment:
     def _check_rest(self, d: Diagnostics, state: State, stage: str):
         rule = self.cfg.relax
         crit = rest_criteria(state, rule.rattler_contacts)
+        self.rest = crit
         if crit.satisfied(rule):
             if self.p["held_since"] is None:
                 self.p["held_since"] = d.time
@@ -347,9 +349,12 @@ class Experiment:
             bar.update(self.p["layer"] - bar.n)
         else:
             bar.update(1)
+        # a relaxation shows what the rest rule holds: the fastest force-carrying disk
+        rest = f", carrying max {self.rest.max_speed:.2e} m/s" \
+            if stage in ("relax", "relax_after") and self.rest is not None else ""
         bar.set_postfix_str(f"t={d.time:.4f} s, {d.step / max(self.p['wall'], 1e-9):.3g} "
-                            f"steps/s, unbalanced {d.unbalanced:.2e}, KE {d.kinetic:.2e} J",
-                            refresh=False)
+                            f"steps/s, unbalanced {d.unbalanced:.2e}, KE {d.kinetic:.2e} J"
+                            + rest, refresh=False)
 
 
 def summary(run: Run) -> str:

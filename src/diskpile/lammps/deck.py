@@ -257,7 +257,7 @@ class Deck:
         """The progress line of one check."""
         return (f'print "@ {stage} $(step) $(time:%.10g) ${{layer}} $(c_sums[7]:%.6g) '
                 "$(c_maxs[1]:%.6g) $(v_unb:%.6g) $(v_contacts) $(c_sums[5]) $(v_g:%.10g) "
-                '$(c_sums[8]:%.6g)"')
+                '$(c_sums[8]:%.6g) $(c_maxs[2]:%.6g)"')
 
     def _run(self, pre: bool = False) -> str:
         return f"run {self.every} pre {'yes' if pre else 'no'} post no"

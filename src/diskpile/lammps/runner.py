@@ -38,7 +38,8 @@ from .dump import to_state
 
 INSTALL_HINT = 'pip install "diskpile[lammps]"'
 #: the columns of a check line "@ stage step time layer kinetic max_speed unbalanced
-#: contacts base_contacts gravity potential"
+#: contacts base_contacts gravity potential carrying_max_speed" (the last, the speed the
+#: rest rule bounds, is shown in the progress bar only)
 CHECK_FIELDS = ("step", "time", "layer", "kinetic", "max_speed", "unbalanced", "contacts",
                 "base_contacts", "gravity", "potential")
 
@@ -158,22 +159,24 @@ class LammpsExperiment:
                 word = line.split()
                 if not word or not word[0].startswith("@"):
                     continue
-                if word[0] == "@" and len(word) == 2 + len(CHECK_FIELDS):
+                if word[0] == "@" and len(word) == 3 + len(CHECK_FIELDS):
                     stage = word[1]
                     if bar is None:
                         bar = tqdm(total=deck.n_layers if stage == "deposit" else None,
                                    desc=f"{stage:>11}", disable=self.quiet,
                                    unit="layer" if stage == "deposit" else "check",
                                    dynamic_ncols=True)
-                    values = [float(v) for v in word[2:]]
+                    values = [float(v) for v in word[2:-1]]
                     for k, v in zip(CHECK_FIELDS, values):
                         diag[k].append(v)
                     diag["stage"].append(STAGES.index(stage))
                     d = dict(zip(CHECK_FIELDS, values))
                     bar.update(int(d["layer"]) - bar.n if stage == "deposit" else 1)
+                    rest = f", carrying max {float(word[-1]):.2e} m/s" \
+                        if stage in ("relax", "relax_after") else ""
                     bar.set_postfix_str(f"t={d['time']:.4f} s, unbalanced "
-                                        f"{d['unbalanced']:.2e}, KE {d['kinetic']:.2e} J",
-                                        refresh=False)
+                                        f"{d['unbalanced']:.2e}, KE {d['kinetic']:.2e} J"
+                                        + rest, refresh=False)
                 elif word[0] == "@stage":
                     _, stage, status, step, t, g = word
                     marks[stage] = {"status": status, "step": int(step), "time": float(t),
