@@ -38,8 +38,10 @@ PAPER = HERE.parent / "configs" / "paper.toml"
 PAPER_CHECK_TIME = 2000 * 3.16e-7   # s, the paper's check interval
 
 
-def scale_config(n: int, dt: float, check_every: int | None = None) -> config.RunConfig:
-    """``configs/paper.toml`` widened to ``n`` disks at the paper's height, at ``dt`` [s]."""
+def scale_config(n: int, dt: float, check_every: int | None = None,
+                 fast_fraction: float = 0.0) -> config.RunConfig:
+    """``configs/paper.toml`` widened to ``n`` disks at the paper's height, at ``dt`` [s],
+    with ``relax.fast_fraction`` (the paper's rule bounds the fastest disk: 0)."""
     cfg = config.load(PAPER)
     width = 25.0 * n / 495
     every = check_every or max(1, round(PAPER_CHECK_TIME / dt))
@@ -48,7 +50,7 @@ def scale_config(n: int, dt: float, check_every: int | None = None) -> config.Ru
         box=dataclasses.replace(cfg.box, width_dmax=width),
         deposition=dataclasses.replace(cfg.deposition, per_layer=max(1, round(width))),
         integration=dataclasses.replace(cfg.integration, dt=dt),
-        relax=dataclasses.replace(cfg.relax, check_every=every))
+        relax=dataclasses.replace(cfg.relax, check_every=every, fast_fraction=fast_fraction))
 
 
 def main(argv=None):
@@ -58,11 +60,14 @@ def main(argv=None):
     ap.add_argument("--dt", type=float, default=1e-5, help="time step [s] (default 1e-5)")
     ap.add_argument("--check-every", type=int, default=None,
                     help="steps between rest checks (default: the paper's interval in time)")
+    ap.add_argument("--fast-fraction", type=float, default=0.0,
+                    help="relax.fast_fraction: the fraction of force-carrying disks allowed "
+                         "at or above relax.max_speed (default 0; 1e-4 for 10^5 disks)")
     ap.add_argument("--lammps-command", default=None, help="LAMMPS launcher (see docs)")
     ap.add_argument("--out", type=Path, required=True, help="run folder")
     ap.add_argument("--no-analysis", action="store_true", help="skip diskpile's analysis")
     args = ap.parse_args(argv)
-    cfg = scale_config(args.n, args.dt, args.check_every)
+    cfg = scale_config(args.n, args.dt, args.check_every, args.fast_fraction)
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out / "config.toml", config.dumps(cfg))
     t0 = time.perf_counter()

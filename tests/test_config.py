@@ -117,6 +117,7 @@ def test_load_file(tmp_path):
     ("[box]\nwidth_dmax = 0.0", "box.width_dmax = 0.0: must be > 0"),
     ("[integration]\ndt = 0.0", "integration.dt = 0.0: must be > 0"),
     ("[integration]\nskin_dmax = 0.0", "integration.skin_dmax = 0.0: must be > 0"),
+    ("[relax]\nfast_fraction = 1.0", "relax.fast_fraction = 1.0: must be in [0, 1)"),
     ("[integration]\nskin_min_dmax = 0.2", "integration.skin_min_dmax = 0.2: must be <= "
      "integration.skin_dmax = 0.1"),
     ("[contact]\neta_n = -0.5", "contact.eta_n = -0.5: must be >= 0"),

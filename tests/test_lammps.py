@@ -125,3 +125,19 @@ def test_progress_shows_what_holds_a_relaxation(backend, tmp_path, capsys):
     relax = [b for b in bars if b.startswith(("relax:", "relax_after:")) and "t=" in b]
     assert relax and all(", carrying max " in b and b.endswith(" m/s]") for b in relax)
     assert not any("carrying max" in b for b in bars if b.startswith("deposit:"))
+
+
+def test_fast_fraction_in_the_deck(small_cfg, reference, tmp_path):
+    """relax.fast_fraction > 0 bounds the count of force-carrying disks at or above
+    max_speed in the deck, as diskpile.relax does (the discriminating case is tested
+    natively in test_protocol): a run from rest reaches rest under it on LAMMPS, and a
+    bound no disk meets still holds the relaxation to relax.max_time."""
+    start = reference.stages["before"].state
+    for max_speed, status in ((small_cfg.relax.max_speed, "at_rest"), (1e-30, "not_at_rest")):
+        cfg = dataclasses.replace(small_cfg, relax=dataclasses.replace(
+            small_cfg.relax, max_speed=max_speed, max_time=0.3, fast_fraction=0.05))
+        run = LammpsExperiment(cfg, tmp_path / status, ("relax",), start=start,
+                               quiet=True).run().run
+        assert run.stages["before"].attrs["status"] == status
+        deck = (tmp_path / status / "lammps" / "in.diskpile").read_text()
+        assert "c_sums[9]<=0.05*c_sums[1]" in deck and "c_maxs[2]<" not in deck

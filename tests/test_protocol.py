@@ -40,7 +40,7 @@ def test_rest_states_are_static(reference, small_cfg, name, g):
     c = s.contacts
     weight = s.mass.sum() * g
     assert c.fn_base.sum() == pytest.approx(weight, rel=1e-4)
-    crit = rest_criteria(s, small_cfg.relax.rattler_contacts)
+    crit = rest_criteria(s, small_cfg.relax)
     assert crit.satisfied(small_cfg.relax)
     k = contacts_per_disk(s)
     carrying = k >= small_cfg.relax.rattler_contacts
@@ -57,6 +57,23 @@ def test_rest_states_are_static(reference, small_cfg, name, g):
     np.add.at(total, j, -f)
     total += np.stack([c.ft_base, c.fn_base], axis=1)
     np.testing.assert_allclose(total, s.force, atol=1e-12 * weight)
+
+
+def test_fast_fraction_bounds_a_quantile_of_the_speeds(reference, small_cfg):
+    """relax.fast_fraction = 0 bounds the fastest force-carrying disk; f > 0 lets a
+    fraction f of them be at or above max_speed (for piles too wide for a maximum)."""
+    s = reference.stages["before"].state
+    carrying = np.flatnonzero(contacts_per_disk(s) >= small_cfg.relax.rattler_contacts)
+    vel = s.vel.copy()
+    vel[carrying[:2], 0] = 2 * small_cfg.relax.max_speed       # two creeping disks
+    fast = dataclasses.replace(s, vel=vel)
+    strict = small_cfg.relax
+    crit = rest_criteria(fast, strict)
+    assert crit.fast == 2 and crit.carrying == len(carrying)
+    assert rest_criteria(s, strict).satisfied(strict) and not crit.satisfied(strict)
+    for f, ok in ((1.9 / len(carrying), False), (2.0 / len(carrying), True)):
+        rule = dataclasses.replace(strict, fast_fraction=f)
+        assert rest_criteria(fast, rule).satisfied(rule) is ok
 
 
 def test_sizes_follow_the_fractions_exactly(small_cfg):

@@ -415,6 +415,11 @@ class RelaxConfig(Section):
         Bound on mean |net force| / mean |contact force| [-], > 0.
     max_speed : float
         Bound on the largest speed of a force-carrying disk [m/s], > 0.
+    fast_fraction : float
+        Fraction of the force-carrying disks allowed at or above ``max_speed`` [-], in
+        [0, 1) (default 0: the largest speed is bounded). A maximum over N disks grows
+        with N: a pile of 10^5 disks can keep one creeping disk long after its forces
+        balance, so wide piles may bound a quantile instead (1e-4: 10 disks of 10^5).
     kinetic_per_disk : float
         Bound on their mean kinetic energy (translation + rotation) [J], > 0.
     hold_time : float
@@ -430,6 +435,7 @@ class RelaxConfig(Section):
     key: ClassVar[str] = "relax"
     unbalanced: float = _field(1e-4, POSITIVE)
     max_speed: float = _field(1e-4, POSITIVE)
+    fast_fraction: float = _field(0.0, Range(0.0, 1.0, hi_open=True))
     kinetic_per_disk: float = _field(1e-12, POSITIVE)
     hold_time: float = _field(0.01, NON_NEGATIVE)
     max_time: float = _field(5.0, POSITIVE)

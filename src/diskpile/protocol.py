@@ -283,7 +283,7 @@ class Experiment:
 
     def _check_rest(self, d: Diagnostics, state: State, stage: str):
         rule = self.cfg.relax
-        crit = rest_criteria(state, rule.rattler_contacts)
+        crit = rest_criteria(state, rule)
         self.rest = crit
         if crit.satisfied(rule):
             if self.p["held_since"] is None:

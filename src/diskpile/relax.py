@@ -23,6 +23,8 @@ class RestCriteria:
     Attributes:
         unbalanced: mean |net force| over force-carrying disks / mean |contact force| [-].
         max_speed: largest speed of a force-carrying disk [m/s].
+        fast: force-carrying disks at or above the bound ``speed_bound`` [m/s] of
+            :func:`rest_criteria` (its ``relax.max_speed``); carrying: their number.
         kinetic_per_disk: their mean kinetic energy, translation + rotation [J].
         rattlers: number of rattlers.
         rattler_max_speed: largest rattler speed [m/s] (0 without rattlers).
@@ -35,10 +37,16 @@ class RestCriteria:
     rattlers: int
     rattler_max_speed: float
     contacts: int
+    fast: int
+    carrying: int
 
     def satisfied(self, rule: RelaxConfig) -> bool:
-        """True when every bound of ``rule`` holds (NaN never satisfies)."""
-        return bool(self.unbalanced < rule.unbalanced and self.max_speed < rule.max_speed
+        """True when every bound of ``rule`` holds (NaN never satisfies); the speeds are
+        bounded through ``fast``, so the criteria must come from :func:`rest_criteria`
+        with the same rule."""
+        speeds = self.max_speed < rule.max_speed if rule.fast_fraction == 0 else \
+            self.fast <= rule.fast_fraction * self.carrying
+        return bool(self.unbalanced < rule.unbalanced and speeds
                     and self.kinetic_per_disk < rule.kinetic_per_disk)
 
     def as_dict(self) -> dict:
@@ -55,8 +63,10 @@ def contacts_per_disk(state: State) -> np.ndarray:
     return k + (c.fn_base > 0)
 
 
-def rest_criteria(state: State, rattler_contacts: int = 2) -> RestCriteria:
-    """Evaluate the rest criteria of a State (whose contacts are those of its last step)."""
+def rest_criteria(state: State, rule: RelaxConfig = RelaxConfig()) -> RestCriteria:
+    """Evaluate the rest criteria of a State (whose contacts are those of its last step)
+    for ``rule`` (its ``rattler_contacts`` and ``max_speed``)."""
+    rattler_contacts = rule.rattler_contacts
     c = state.contacts
     k = contacts_per_disk(state)
     rattler = k < rattler_contacts
@@ -75,4 +85,6 @@ def rest_criteria(state: State, rattler_contacts: int = 2) -> RestCriteria:
     return RestCriteria(unbalanced=unbalanced, max_speed=max_speed, kinetic_per_disk=kinetic,
                         rattlers=int(rattler.sum()),
                         rattler_max_speed=float(speed[rattler].max()) if rattler.any() else 0.0,
-                        contacts=int(fmag.size))
+                        contacts=int(fmag.size),
+                        fast=int(np.sum(speed[carrying] >= rule.max_speed)),
+                        carrying=int(carrying.sum()))

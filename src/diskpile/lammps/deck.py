@@ -207,6 +207,9 @@ class Deck:
     # -- the deck -----------------------------------------------------------------------
     def _header(self, read: str) -> list[str]:
         cfg, rule = self.cfg, self.cfg.relax
+        # the speed bound as diskpile.relax.RestCriteria.satisfied applies it
+        speeds = f"c_maxs[2]<{rule.max_speed!r}" if rule.fast_fraction == 0 else \
+            f"c_sums[9]<={rule.fast_fraction!r}*c_sums[1]"
         return [
             "# diskpile protocol on LAMMPS (written by diskpile; docs/lammps.md)",
             "units si", "dimension 2", "atom_style sphere", "boundary p fm p",
@@ -228,10 +231,11 @@ class Deck:
             "variable fnet atom v_carry*sqrt(fx*fx+fy*fy)",
             "variable cke atom v_carry*v_ke",
             "variable cspd atom v_carry*v_spd",
+            f"variable fast atom v_carry*(v_spd>={rule.max_speed!r})",
             "variable ytop atom y+radius",
             "variable pe atom mass*v_g*y",
             "compute sums all reduce sum v_carry v_fnet v_cke v_nc f_base[1] f_base[3] v_ke "
-            "v_pe",
+            "v_pe v_fast",
             "compute maxs all reduce max v_spd v_cspd v_ytop",
             "compute pl all pair/local force p1 p2 p10 p11 cutoff radius",
             "compute pi all property/local patom1 patom2 cutoff radius",
@@ -242,8 +246,7 @@ class Deck:
             "variable fmean equal (c_fsum+c_sums[6])/ternary(v_contacts>0,v_contacts,1)",
             "variable unb equal (c_sums[2]/v_ncarry)/ternary(v_fmean>0,v_fmean,1e-300)",
             f"variable ok equal (c_sums[1]>0)&&(v_contacts>0)&&(v_unb<{rule.unbalanced!r})"
-            f"&&(c_maxs[2]<{rule.max_speed!r})&&(c_sums[3]/v_ncarry<"
-            f"{rule.kinetic_per_disk!r})",
+            f"&&({speeds})&&(c_sums[3]/v_ncarry<{rule.kinetic_per_disk!r})",
             "variable vmax equal c_maxs[1]",
             "variable layer equal 0",
             # thermo on the last step of every run keeps the computes current between runs

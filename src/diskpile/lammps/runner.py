@@ -223,7 +223,7 @@ class LammpsExperiment:
                 if stage == "deposit":
                     attrs["layers"] = deck.n_layers
                 else:
-                    attrs.update(rest_criteria(state, cfg.relax.rattler_contacts).as_dict())
+                    attrs.update(rest_criteria(state, cfg.relax).as_dict())
                 stored[name] = (state, attrs)
             else:
                 attrs.update(gravity_before=prev["gravity"], gravity_after=m["gravity"])
