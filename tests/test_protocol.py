@@ -191,6 +191,23 @@ def test_two_runs_in_one_folder_are_refused(small_cfg, tmp_path):
             Experiment(small_cfg, tmp_path, quiet=True).run()
 
 
+def test_a_run_file_from_an_older_version_is_still_its_run(reference, small_cfg, tmp_path):
+    """A run file written before a configuration key existed (its TOML lacks the key, whose
+    default keeps the old behaviour) is recognised as the same configuration and reused;
+    a run of another configuration is refused in one line."""
+    run = reference
+    stages = {k: (s.state, s.attrs) for k, s in run.stages.items()}
+    older = "\n".join(line for line in run.config.splitlines()
+                      if not line.startswith("fast_fraction"))
+    assert older != run.config
+    write_run(tmp_path / "run.h5", status="complete", config=older, seed=3,
+              progress=run.progress, stages=stages, diagnostics=run.diagnostics)
+    assert Experiment(small_cfg, tmp_path, quiet=True).run().run.status == "complete"
+    other = dataclasses.replace(small_cfg, seed=4)
+    with pytest.raises(RunError, match="holds a run of a different configuration"):
+        Experiment(other, tmp_path, quiet=True).run()
+
+
 def test_not_at_rest_is_reported_not_hidden(reference, tmp_path, capsys):
     src = reference.path
     cfg = config.loads(reference.config)

@@ -259,3 +259,24 @@ def test_cli(reference, tmp_path, capsys):
     assert main(["report", str(bad), "--out", str(tmp_path / "b")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("diskpile: error:") and len(err.splitlines()) == 1
+
+
+def test_density_figure_draws_the_slice_deviations(report):
+    """Fig. 9's right panel: per interior slice, 100 (ratio - 1) of the cell and the
+    coarse-grained dsigma22 against the weight above, and of the weight above against the
+    uniform continuum, as in slices.csv."""
+    from diskpile.report.figures import fig_density
+
+    out, _ = report
+    results = json.loads((out / "results.json").read_text())
+    rows = results["slices"]
+    inner = [r for r in rows if r["interior"]]
+    fig = fig_density(results, rows)
+    lines = fig.axes[1].get_lines()
+    for line, (key, ref) in zip(lines, (("dsigma22", "dsigma22_weight"),
+                                        ("dsigma22_cg", "dsigma22_weight"),
+                                        ("dsigma22_weight", "dsigma22_continuum"))):
+        want = [100 * (r[key] / r[ref] - 1) for r in inner]
+        np.testing.assert_allclose(line.get_ydata(), want, rtol=1e-12)
+    # the coarse-grained slabs carry the weight above in every interior slice
+    assert np.all(np.abs(lines[1].get_ydata()) < 2)

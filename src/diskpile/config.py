@@ -68,6 +68,7 @@ __all__ = [
     "from_dict",
     "load",
     "loads",
+    "same_config",
 ]
 
 #: The time step must resolve the shortest normal contact with at least this many steps.
@@ -694,6 +695,16 @@ def _toml_lines(table: Mapping[str, Any], header: str) -> list[str]:
     for sub_header, sub in subtables:
         lines += ["", *_toml_lines(sub, sub_header)]
     return lines
+
+
+def same_config(text: str, cfg: "RunConfig") -> bool:
+    """Whether a stored configuration (a run file's TOML ``text``) resolves to ``cfg``.
+    Compared as resolved configurations, not as text, so keys diskpile added since the file
+    was written take their defaults and an older run folder is still recognised."""
+    try:
+        return loads(text) == cfg
+    except (ConfigError, ValueError):
+        return False
 
 
 def dumps(cfg: Section) -> str:

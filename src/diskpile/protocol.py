@@ -155,7 +155,7 @@ class Experiment:
             remove_stale_temporaries(self.path)
             if self.path.exists():
                 old = load_run(self.path)
-                if old.config != self.toml:
+                if not config_mod.same_config(old.config, self.cfg):
                     raise RunError(f"{self.out}: holds a run of a different configuration; "
                                    "use another --out folder")
                 if old.status != "running":

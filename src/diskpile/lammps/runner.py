@@ -128,7 +128,8 @@ class LammpsExperiment:
         with _Lock(self.out):
             if self.path.exists():
                 old = load_run(self.path)
-                if old.config != self.toml or old.progress.get("backend") != "lammps":
+                if not config_mod.same_config(old.config, self.cfg) or \
+                        old.progress.get("backend") != "lammps":
                     raise RunError(f"{self.out}: holds a run of a different configuration "
                                    "or engine; use another --out folder")
                 if old.status != "running":

@@ -72,11 +72,19 @@ CAPTIONS = {
     "fig8_fluctuation": "Fig. 8. Strain fluctuation <|dE22 - <dE22>|> / |<dE22>| per "
                         "slice, with its interior mean and the paper's 65 % (text) and "
                         "74 % (Fig. 8 caption).",
+    "fig9_density": "Fig. 9 (not in the paper). Left: area fraction per slice (disk area "
+                    "over cell area) with the interior and the bulk values. Right: the "
+                    "vertical stress increment per slice against the weight above it (the "
+                    "hydrostatic solution with the pile's own density): the per-disk cell "
+                    "slices and the coarse-grained slabs; and the weight above against the "
+                    "uniform continuum rho_in dg (y - h) (rho_in the interior density, h the "
+                    "height of a uniform layer of the pile's mass): what remains there is "
+                    "the pile's density profile.",
 }
 FIGURES = tuple(CAPTIONS)
 #: the figures drawn from the slice profiles and the fits alone (an ensemble's)
 PROFILE_FIGURES = ("fig2_stress", "fig3_strain", "fig4_stress_strain", "fig6_poisson",
-                   "fig7_youngs", "fig8_fluctuation")
+                   "fig7_youngs", "fig8_fluctuation", "fig9_density")
 
 
 def save(fig: Figure, out_dir: Path, name: str) -> list[Path]:
@@ -489,9 +497,41 @@ def fig_fluctuation(results: dict, rows: list) -> Figure:
     return fig
 
 
+def fig_density(results: dict, rows: list) -> Figure:
+    """Fig. 9: the density profile and the slice stress against the weight above."""
+    fig = _figure(w=11.0)
+    with matplotlib.rc_context(RC):
+        left, right = fig.subplots(1, 2)
+    _points(left, rows, "area_fraction", "C0", "area fraction per slice")
+    _hline(left, *_ref(results, "area_fraction_interior", "interior", "C0", "-"))
+    _hline(left, *_ref(results, "area_fraction", "bulk", "0.4", "--"))
+    left.set_xlabel("height y / D_max")
+    left.set_ylabel("area fraction (-)")
+    left.set_title("density profile")
+    left.legend()
+    y = np.array([r["y_centre_dmax"] for r in rows], float)
+    inner = np.array([r["interior"] for r in rows], bool)
+    col = {k: np.array([r[k] for r in rows], float)
+           for k in ("dsigma22", "dsigma22_cg", "dsigma22_weight", "dsigma22_continuum")}
+    for key, ref, color, marker, label in (
+            ("dsigma22", "dsigma22_weight", "C0", "o", "cell slices / weight above"),
+            ("dsigma22_cg", "dsigma22_weight", "C2", "x", "coarse-grained / weight above"),
+            ("dsigma22_weight", "dsigma22_continuum", "C3", "s",
+             "weight above / uniform continuum")):
+        dev = 100 * (col[key] / col[ref] - 1)
+        right.plot(y[inner], dev[inner], marker, color=color, ls="-", lw=0.8, label=label)
+    right.axhspan(-2, 2, color="0.9", zorder=0, label="+-2 %")
+    right.axhline(0, color="0.6", lw=0.8)
+    right.set_xlabel("height y / D_max (interior slices)")
+    right.set_ylabel("dsigma22 deviation (%)")
+    right.set_title("slice stress against the weight above")
+    right.legend()
+    return fig
+
+
 def make_figures(before: Frame | None, results: dict, rows: list, out_dir,
                  names=FIGURES) -> dict[str, list[Path]]:
-    """Draw the figures ``names`` (default Figs. 1-8) and save each as PNG and PDF in
+    """Draw the figures ``names`` (default Figs. 1-9) and save each as PNG and PDF in
     ``out_dir``; returns {name: [png, pdf]} in the order of ``names``.
 
     ``results`` and ``rows`` are one pile's :func:`~diskpile.analysis.analyse` output or
@@ -507,7 +547,8 @@ def make_figures(before: Frame | None, results: dict, rows: list, out_dir,
               "fig5_contact_angles": lambda: fig_contact_angles(results),
               "fig6_poisson": lambda: fig_poisson(results, rows),
               "fig7_youngs": lambda: fig_youngs(results, rows),
-              "fig8_fluctuation": lambda: fig_fluctuation(results, rows)}
+              "fig8_fluctuation": lambda: fig_fluctuation(results, rows),
+              "fig9_density": lambda: fig_density(results, rows)}
     out = {}
     for name in names:
         with matplotlib.rc_context(RC):

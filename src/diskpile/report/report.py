@@ -1,6 +1,6 @@
 """A paper-vs-diskpile report of one run: figures, results.json, report.md, report.html.
 
-``write_report(run_path, out_dir)`` analyses the run (:func:`run_results`), draws Figs. 1-8
+``write_report(run_path, out_dir)`` analyses the run (:func:`run_results`), draws Figs. 1-9
 into ``out_dir/figures/`` and writes ``results.json`` (the analysis results with the run's
 wall time, resolved configuration, diskpile's version and the run file's SHA-256),
 ``slices.csv`` (the slice profiles), ``report.md`` (the comparison table and the paper's
