@@ -158,6 +158,16 @@ def _pm(value: float, std) -> str:
     return f"{value:.4g} +- {std if std > 1e-9 * abs(value) else 0:.2g}"
 
 
+def _finish(ax, xlabel: str, ylabel: str, title: str, zero: str | None = None):
+    """Axis labels, title and legend (and a thin line at zero of colour ``zero``)."""
+    if zero is not None:
+        ax.axhline(0, color=zero, lw=0.8)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend()
+
+
 def _hline(ax, value, label, color, ls="-", std=None):
     if value is not None and np.isfinite(value):
         ax.axhline(value, color=color, ls=ls, lw=1.3, label=f"{label}: {_pm(value, std)}")
@@ -356,11 +366,8 @@ def fig_stress(results: dict, rows: list) -> Figure:
             label=f"paper dsigma22': slope {PAPER_LINES['slope_dsigma22']}")
     ax.plot(ys, PAPER_LINES["slope_dsigma11"] * (ys - h), "--", color="C1", alpha=0.6,
             label=f"paper dsigma11': slope {PAPER_LINES['slope_dsigma11']}")
-    ax.axhline(0, color="0.7", lw=0.8)
-    ax.set_xlabel("height y / D_max")
-    ax.set_ylabel("stress increment (m g / l)")
-    ax.set_title("stress increments on unloading")
-    ax.legend()
+    _finish(ax, "height y / D_max", "stress increment (m g / l)",
+            "stress increments on unloading", zero="0.7")
     return fig
 
 
@@ -505,10 +512,7 @@ def fig_density(results: dict, rows: list) -> Figure:
     _points(left, rows, "area_fraction", "C0", "area fraction per slice")
     _hline(left, *_ref(results, "area_fraction_interior", "interior", "C0", "-"))
     _hline(left, *_ref(results, "area_fraction", "bulk", "0.4", "--"))
-    left.set_xlabel("height y / D_max")
-    left.set_ylabel("area fraction (-)")
-    left.set_title("density profile")
-    left.legend()
+    _finish(left, "height y / D_max", "area fraction (-)", "density profile")
     y = np.array([r["y_centre_dmax"] for r in rows], float)
     inner = np.array([r["interior"] for r in rows], bool)
     col = {k: np.array([r[k] for r in rows], float)
@@ -521,11 +525,8 @@ def fig_density(results: dict, rows: list) -> Figure:
         dev = 100 * (col[key] / col[ref] - 1)
         right.plot(y[inner], dev[inner], marker, color=color, ls="-", lw=0.8, label=label)
     right.axhspan(-2, 2, color="0.9", zorder=0, label="+-2 %")
-    right.axhline(0, color="0.6", lw=0.8)
-    right.set_xlabel("height y / D_max (interior slices)")
-    right.set_ylabel("dsigma22 deviation (%)")
-    right.set_title("slice stress against the weight above")
-    right.legend()
+    _finish(right, "height y / D_max (interior slices)", "dsigma22 deviation (%)",
+            "slice stress against the weight above", zero="0.6")
     return fig
 
 
