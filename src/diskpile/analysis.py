@@ -72,6 +72,7 @@ class _Geometry:
     tess: Tessellation
     h: float
     gamma: float
+    inner: np.ndarray       # (N,) disks whose centres lie between the interior margins
     rho_interior: float     # areal density of the interior [kg/m^2]
     h_mass: float           # height of a uniform interior-density layer of the pile's mass [m]
     d_max: float
@@ -145,8 +146,7 @@ def _measure(before: Frame, after: Frame, geo: _Geometry) -> tuple[dict, list]:
             "C12": _fit(e_sl["delaunay"][interior], s11)}
     # the independent check of E22 from displacements alone: in the interior the
     # continuum u_y is quadratic in y, so E22 = d<u_y>/dy has slope 2 c2 (per D_max: 2 c2 D)
-    inner = (y >= options.exclude_base_dmax * d_max) & \
-        (y <= geo.h - options.exclude_top_dmax * d_max)
+    inner = geo.inner
     c2, c1, _ = np.polyfit(y[inner] / d_max, u[inner, 1] / d_max, 2)
     fits["dE22_displacement_profile"] = {
         "slope": 2 * c2, "intercept": c1, "n": int(inner.sum()),
@@ -261,7 +261,7 @@ def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, 
         if inner.any() else gamma
     rho_in = cfg.particles.areal_density * gamma_in
     h_mass = float(before.mass.sum() / (rho_in * before.width))
-    geo = _Geometry(tess, h, gamma, rho_in, h_mass, d_max, stress_unit, options)
+    geo = _Geometry(tess, h, gamma, inner, rho_in, h_mass, d_max, stress_unit, options)
     dem, rows = _measure(before, after, geo)
     dg = g_a - g_b
     frz, frozen_info = _frozen(before, dg, law, geo)

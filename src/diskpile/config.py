@@ -347,6 +347,13 @@ class IntegrationConfig(Section):
     threads: int = _field(1, AT_LEAST_ONE)
     diag_every: int = _field(1000, AT_LEAST_ONE)
 
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not self.skin_min_dmax <= self.skin_dmax:
+            raise ConfigError(
+                f"integration.skin_min_dmax = {self.skin_min_dmax!r}: must be "
+                f"<= integration.skin_dmax = {self.skin_dmax!r}")
+
 
 @dataclass(frozen=True)
 class UnitsConfig(Section):
@@ -544,10 +551,6 @@ class RunConfig(Section):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if not self.integration.skin_min_dmax <= self.integration.skin_dmax:
-            raise ConfigError(
-                f"integration.skin_min_dmax = {self.integration.skin_min_dmax!r}: must be "
-                f"<= integration.skin_dmax = {self.integration.skin_dmax!r}")
         t_contact = shortest_contact_duration(self.contact_law(), self.particles.masses)
         limit = t_contact / MIN_STEPS_PER_CONTACT
         if not self.integration.dt <= limit:

@@ -158,8 +158,9 @@ class Engine:
         return float(min(self.skin_max, max(self.skin_min, want))) if math.isfinite(want) \
             else self.skin_max
 
-    def _rebuild(self):
-        self.skin = self._sized_skin()
+    def _rebuild(self, skin: float | None = None):
+        """Fold the positions and list the pairs anew (``skin`` [m]: default sized)."""
+        self.skin = self._sized_skin() if skin is None else skin
         neighbors.fold(self._pos, self._image, self._width, self._height)
         pairs, shift = neighbors.build(self._pos, self._radius, self._width, self._height,
                                        self.skin)
@@ -230,8 +231,9 @@ class Engine:
         left = int(nsteps)
         if self.threads > 1:
             numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))
-        if left > 0 and not self._pending and self.skin > 2.0 * self._sized_skin():
-            self._rebuild()        # slowed down: a thinner skin lists fewer pairs
+        sized = self._sized_skin()
+        if left > 0 and not self._pending and self.skin > 2.0 * sized:
+            self._rebuild(sized)        # slowed down: a thinner skin lists fewer pairs
         while left > 0 or self._pending:
             done, status, disk = self._advance(left, self._pending, self.dt)
             left -= done

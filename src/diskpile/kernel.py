@@ -241,12 +241,11 @@ def _advance(D, A, mass, pi, pj, row, split, psx, psy, xi, fn, ft, xi_base, fn_b
                         xi[p] = fn[p] = ft[p] = 0.0
                         touch[p] = 0
                         continue
-                    fx, fy, f_n, f_t, xi[p], delta = pair_contact(
+                    fx, fy, fn[p], f_t, xi[p], delta = pair_contact(
                         dx, dy, d2, rs, D[a + VX] - D[b + VX], D[a + VY] - D[b + VY],
                         fma(D[b + W], rj, D[a + W] * ri), xi[p], kn, kt,
                         pair_eta(mass, i, j, eta_c, coef), eta_t, mu, dt)
                     ft[p] = f_t
-                    fn[p] = f_n
                     pfx[p] = fx
                     pfy[p] = fy
                     c = FORCE_FIELDS * j
@@ -275,11 +274,10 @@ def _advance(D, A, mass, pi, pj, row, split, psx, psy, xi, fn, ft, xi_base, fn_b
                         if not d2 < rs * rs:
                             xi[p] = fn[p] = ft[p] = 0.0
                             continue
-                        fx, fy, f_n, f_t, xi[p], delta = pair_contact(
+                        fx, fy, fn[p], f_t, xi[p], delta = pair_contact(
                             dx, dy, d2, rs, vxi - D[b + VX], vyi - D[b + VY],
                             fma(D[b + W], rj, wri), xi[p], kn, kt,
                             pair_eta(mass, i, j, eta_c, coef), eta_t, mu, dt)
-                        fn[p] = f_n
                         ft[p] = f_t
                         fxi += fx
                         fyi += fy

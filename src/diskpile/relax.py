@@ -23,8 +23,8 @@ class RestCriteria:
     Attributes:
         unbalanced: mean |net force| over force-carrying disks / mean |contact force| [-].
         max_speed: largest speed of a force-carrying disk [m/s].
-        fast: force-carrying disks at or above the bound ``speed_bound`` [m/s] of
-            :func:`rest_criteria` (its ``relax.max_speed``); carrying: their number.
+        fast: force-carrying disks at or above ``relax.max_speed`` of the rule
+            :func:`rest_criteria` was given; carrying: their number.
         kinetic_per_disk: their mean kinetic energy, translation + rotation [J].
         rattlers: number of rattlers.
         rattler_max_speed: largest rattler speed [m/s] (0 without rattlers).
