@@ -34,7 +34,7 @@ SECTION = ("<!-- bench:ablate:start -->", "<!-- bench:ablate:end -->")
 
 #: the serial row loop's touch test, its row range and the drift loop's disk range
 TOUCH = """                        if not d2 < rs * rs:
-                            xi[p] = fn[p] = ft[p] = 0.0
+                            S[q + XI] = S[q + FN] = S[q + FT] = 0.0
                             continue
 """
 ROWS = """                    for p in range(row[i], split[i]):
@@ -112,9 +112,9 @@ def main(argv=None):
     parts = [("contact law (touching pairs)", med["full"] - med["no contact law"]),
              ("pair loop without the law (every listed pair: gathers, distance test)",
               med["no contact law"] - med["no pair loop"]),
-             ("drift loop (half kick, drift, gravity reset, skin test)",
+             ("drift loop (drift, skin test; the kicks are in the force pass)",
               med["no pair loop"] - med["no pair loop, no drift loop"]),
-             ("per-disk work of the force pass (registers, base, closing kick, flags)",
+             ("per-disk work of the force pass (registers, base, kicks, angle, gravity reset)",
               med["no pair loop, no drift loop"])]
     lines = [SECTION[0], "## Where a step goes (`benchmarks/ablate.py`)", "",
              "- command: `.venv/bin/python benchmarks/ablate.py --write BENCHMARKS.md`",

@@ -39,16 +39,20 @@ PAPER_CHECK_TIME = 2000 * 3.16e-7   # s, the paper's check interval
 
 
 def scale_config(n: int, dt: float, check_every: int | None = None,
-                 fast_fraction: float = 0.0) -> config.RunConfig:
+                 fast_fraction: float = 0.0,
+                 max_layer_time: float | None = None) -> config.RunConfig:
     """``configs/paper.toml`` widened to ``n`` disks at the paper's height, at ``dt`` [s],
-    with ``relax.fast_fraction`` (the paper's rule bounds the fastest disk: 0)."""
+    with ``relax.fast_fraction`` (the paper's rule bounds the fastest disk: 0) and
+    ``deposition.max_layer_time`` [s] (None: the paper config's)."""
     cfg = config.load(PAPER)
+    layer_time = cfg.deposition.max_layer_time if max_layer_time is None else max_layer_time
     width = 25.0 * n / 495
     every = check_every or max(1, round(PAPER_CHECK_TIME / dt))
     return dataclasses.replace(
         cfg, particles=dataclasses.replace(cfg.particles, n=n),
         box=dataclasses.replace(cfg.box, width_dmax=width),
-        deposition=dataclasses.replace(cfg.deposition, per_layer=max(1, round(width))),
+        deposition=dataclasses.replace(cfg.deposition, per_layer=max(1, round(width)),
+                                       max_layer_time=layer_time),
         integration=dataclasses.replace(cfg.integration, dt=dt),
         relax=dataclasses.replace(cfg.relax, check_every=every, fast_fraction=fast_fraction))
 
@@ -63,11 +67,16 @@ def main(argv=None):
     ap.add_argument("--fast-fraction", type=float, default=0.0,
                     help="relax.fast_fraction: the fraction of force-carrying disks allowed "
                          "at or above relax.max_speed (default 0; 1e-4 for 10^5 disks)")
+    ap.add_argument("--max-layer-time", type=float, default=None,
+                    help="deposition.max_layer_time [s]: the next layer is released after "
+                         "this long even if a disk of the wide pile still moves faster "
+                         "than settle_speed (default: the paper config's 0.3 s)")
     ap.add_argument("--lammps-command", default=None, help="LAMMPS launcher (see docs)")
     ap.add_argument("--out", type=Path, required=True, help="run folder")
     ap.add_argument("--no-analysis", action="store_true", help="skip diskpile's analysis")
     args = ap.parse_args(argv)
-    cfg = scale_config(args.n, args.dt, args.check_every, args.fast_fraction)
+    cfg = scale_config(args.n, args.dt, args.check_every, args.fast_fraction,
+                       args.max_layer_time)
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out / "config.toml", config.dumps(cfg))
     t0 = time.perf_counter()

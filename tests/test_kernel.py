@@ -26,7 +26,7 @@ def _kernel_forces(st, law, xi_pairs, xi_base, gravity, dt, parallel):
     vel, omega = st.vel.copy(), st.omega.copy()   # the kernel kicks them by dt/2
     # parallel: three chunks, so that cross-chunk pairs are exercised
     nchunk = 3 if parallel else 1
-    assert len(kernel.index(pairs, shift, 1.0, 0.0, st.n, nchunk).cross) > 0 or not parallel
+    assert len(kernel.index(pairs, st.n, nchunk).cross) > 0 or not parallel
     bad = kernel.compute_forces(st.pos, vel, omega, st.radius, st.mass, st.inertia, out[0],
                                 out[1], pairs, shift, xi, fn, ft, xb, fnb, ftb, st.box.width,
                                 height, np.asarray(gravity, float), law.as_array(), dt,
@@ -137,7 +137,7 @@ def test_chunked_forces_are_bit_identical_to_serial(rng, nchunk):
     xi0 = rng.normal(0, 2e-6, len(pairs))
     out = []
     for k in (1, nchunk):
-        bounds = kernel.index(pairs, shift, st.box.width, 0.0, st.n, k).bounds
+        bounds = kernel.index(pairs, st.n, k).bounds
         assert bounds[0] == 0 and bounds[-1] == st.n and np.all(np.diff(bounds) >= 0)
         arrays = [st.vel.copy(), st.omega.copy(), np.zeros((st.n, 2)), np.zeros(st.n),
                   xi0.copy(), np.zeros(len(pairs)), np.zeros(len(pairs)),

@@ -243,7 +243,9 @@ def test_non_finite_values_stop_the_run_naming_the_disk():
 def test_overlap_limit_is_per_pair(overlap, fails):
     """The step loops flag any overlap above 5 % of the smallest radius in the pile; the
     engine then applies the exact rule (5 % of the pair's smaller radius): two large disks
-    pressed 4.85 % of R8 together (above 5 % of R76) go on, 5.05 % stops."""
+    pressed 4.85 % of R8 together (above 5 % of R76) go on, 5.05 % stops. A near miss
+    flagged inside a call (after the fused kick of a step that is not the call's last)
+    goes on exactly as a run of one-step calls, which only stop at step boundaries."""
     d = 2 * R8 * (1 - overlap / 2)
     st = disks(Box(0.1), [[0.03, 0.05], [0.03 + d, 0.05], [0.08, 0.02]], [R8, R8, R76],
                AREAL)
@@ -252,7 +254,16 @@ def test_overlap_limit_is_per_pair(overlap, fails):
         with pytest.raises(BlowUpError, match=r"overlap 5.05 % .*disk [01]"):
             Engine(st, ContactLaw(eta_n=0.0), dt=DT, gravity=(0.0, 0.0)).step(5)
     else:
-        assert Engine(st, ContactLaw(eta_n=0.0), dt=DT, gravity=(0.0, 0.0)).step(5) == 5
+        spun = disks(st.box, st.pos, st.radius, AREAL, omega=[3.0, -2.0, 1.0])
+        one = Engine(spun, ContactLaw(eta_n=0.0), dt=DT, gravity=G)
+        assert one.step(50) == 50              # every step flagged, each a near miss
+        each = Engine(spun, ContactLaw(eta_n=0.0), dt=DT, gravity=G)
+        for _ in range(50):
+            each.step(1)
+        a, b = one.state(), each.state()
+        assert a.pos[1, 0] > st.pos[1, 0]      # the pair moved apart
+        for f in ("pos", "vel", "omega", "theta", "force", "torque"):
+            assert np.array_equal(getattr(a, f), getattr(b, f)), f
 
 
 def test_skin_does_not_change_the_trajectory(rng):

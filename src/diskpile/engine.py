@@ -105,7 +105,7 @@ class Engine:
         self._law = law.as_array()
         self._time = float(state.time)
         self._step = int(state.step)
-        self._pending = False
+        self._phase = kernel.AT_STEP
         for name in ("image", "mass", "inertia"):
             setattr(self, "_" + name, np.array(getattr(state, name), copy=True))
         self._radius = np.array(state.radius, copy=True)
@@ -142,10 +142,10 @@ class Engine:
         else:
             self.skin = float(nb.skin)
             self._pairs, self._shift = nb.pairs.copy(), nb.shift.copy()
-            self._xi, self._xi_base = nb.xi.copy(), nb.xi_base.copy()
-            self._ref = nb.ref_pos.copy()
             c = state.contacts
-            self._fn, self._ft = c.fn.copy(), c.ft.copy()
+            self._set_pairs(nb.xi, c.fn, c.ft)
+            self._xi_base = nb.xi_base.copy()
+            self._ref = nb.ref_pos.copy()
             self._fn_base, self._ft_base = c.fn_base.copy(), c.ft_base.copy()
             self._index()
 
@@ -165,19 +165,24 @@ class Engine:
         pairs, shift = neighbors.build(self._pos, self._radius, self._width, self._height,
                                        self.skin)
         old = getattr(self, "_pairs", None)
-        if old is None:
-            self._xi = np.zeros(len(pairs))
-        else:
-            self._xi = neighbors.carry_history(old, self._xi, pairs, len(self._radius))
+        xi = np.zeros(len(pairs)) if old is None else \
+            neighbors.carry_history(old, self._xi, pairs, len(self._radius))
         self._pairs, self._shift = pairs, shift
-        self._fn = np.zeros(len(pairs))
-        self._ft = np.zeros(len(pairs))
+        self._set_pairs(xi)
         self._ref = self._pos.copy()
         self._index()
 
+    def _set_pairs(self, xi, fn=None, ft=None):
+        """The pair record of the current list (springs ``xi`` [m], forces [N] or zero)
+        and its named column views ``_xi``, ``_fn``, ``_ft``."""
+        self._S = kernel.pair_record(xi, self._shift, self._width, self._height)
+        self._xi, self._fn, self._ft = (self._S[:, k] for k in (kernel.XI, kernel.FN,
+                                                                  kernel.FT))
+        if fn is not None:
+            self._fn[:], self._ft[:] = fn, ft
+
     def _index(self):
-        self._idx = kernel.index(self._pairs, self._shift, self._width, self._height,
-                                 len(self._radius), self._nchunk())
+        self._idx = kernel.index(self._pairs, len(self._radius), self._nchunk())
 
     def _nchunk(self) -> int:
         """Chunks of disks, one per thread actually used."""
@@ -196,17 +201,16 @@ class Engine:
         self._D[:, kernel.KM], self._D[:, kernel.KI] = kernel.kick_factors(
             self._dt, self._mass, self._inertia)
 
-    def _advance(self, nsteps: int, pending: bool, dt: float):
-        return kernel.advance(self._D, self._A, self._mass, self._idx, self._xi,
-                              self._fn, self._ft, self._xi_base, self._fn_base,
-                              self._ft_base, self._ref, self._height, self._g, self._law, dt,
-                              0.5 * self.skin, self._lim, nsteps, pending,
-                              self._nchunk() > 1)
+    def _advance(self, nsteps: int, phase: int, dt: float):
+        return kernel.advance(self._D, self._A, self._mass, self._idx, self._S,
+                              self._xi_base, self._fn_base, self._ft_base, self._ref,
+                              self._height, self._g, self._law, dt, 0.5 * self.skin,
+                              self._lim, nsteps, phase, self._nchunk() > 1)
 
     def _compute_forces(self):
         """Forces at the current state, springs and velocities unchanged (dt = 0)."""
         kernel.gravity_forces(self._A, self._mass, self._g)
-        done, status, bad = self._advance(0, True, 0.0)
+        done, status, bad, _ = self._advance(0, kernel.PENDING, 0.0)
         if status == kernel.BAD:
             self._check_blow_up()
 
@@ -232,14 +236,13 @@ class Engine:
         if self.threads > 1:
             numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))
         sized = self._sized_skin()
-        if left > 0 and not self._pending and self.skin > 2.0 * sized:
+        if left > 0 and self._phase == kernel.AT_STEP and self.skin > 2.0 * sized:
             self._rebuild(sized)        # slowed down: a thinner skin lists fewer pairs
-        while left > 0 or self._pending:
-            done, status, disk = self._advance(left, self._pending, self.dt)
+        while left > 0 or self._phase == kernel.PENDING:
+            done, status, disk, self._phase = self._advance(left, self._phase, self.dt)
             left -= done
             self._step += done
             self._time += done * self.dt
-            self._pending = status == kernel.REBUILD
             if status == kernel.REBUILD:
                 self._check_finite()
                 self._rebuild()

@@ -9,6 +9,11 @@ Run loop of :func:`advance`::
         F += sum of contact forces ; tau += sum of r * ft            # forces at x(t+dt)
         v += dt/2 * F/m ; omega += dt/2 * tau/I          # half kick (fused with the base)
 
+Inside one call the closing half kick of a step and the opening half kick of the next
+are taken together, disk by disk, in the force loop (two roundings, as two separate
+kicks would round them), which also advances the angle and resets the disk's force
+registers to gravity; the drift loop then only moves the disks. Only the call's last
+step stores the forces, so every call starts and ends at a step boundary.
 The dashpots and the tangential-spring increment use the half-step velocities, so the
 spring elongation grows by exactly the relative tangential displacement of the drift.
 Every disk sums its forces in one fixed order: gravity, its pairs in list order, the base.
@@ -36,6 +41,8 @@ from ._jit import fma, jit
 
 #: status codes returned by the step loops
 OK, REBUILD, BAD = 0, 1, 2
+#: where a step loop leaves the state (see :func:`advance`)
+AT_STEP, PENDING, KICKED = 0, 1, 2
 #: an overlap above this fraction of the smaller radius stops the run
 MAX_OVERLAP = 0.05
 
@@ -111,6 +118,14 @@ def pair_contact(dx, dy, d2, rs, gx0, gy0, w, xi, kn, kt, eta_n, eta_t, mu, dt):
 X, Y, VX, VY, W, R, KM, KI = range(8)
 FX, FY, TQ, TH = range(4)
 DISK_FIELDS, FORCE_FIELDS = 8, 4
+#: columns of the pair record ``S`` (P, 5): tangential spring [m], normal and tangential
+#: force [N], and the image offsets shift * period [m] added to x_j, y_j. A pair's state
+#: sits in one 40-byte row, so the pair loop walks one array instead of five (unsigned,
+#: like the pair indices; measured 4-7 % of a step on the 495-disk pile, with the fused
+#: kicks of :func:`_advance`).
+XI, FN, FT, SX, SY = (np.uint64(k) for k in range(5))
+PAIR_FIELDS = 5
+PAIR_STRIDE = np.uint64(PAIR_FIELDS)
 
 
 def kick_factors(dt, mass, inertia) -> tuple[np.ndarray, np.ndarray]:
@@ -140,7 +155,6 @@ class PairIndex(NamedTuple):
         row: (N+1,) uint64, the first pair of each disk i.
         split: (N,) uint64, the first pair of row i whose j lies beyond i's chunk (the
             cross pairs, computed per chunk beforehand; row[i+1] when serial).
-        psx, psy: (P,) image offsets shift * period [m] added to x_j, y_j.
         bounds: (nchunk+1,) uint32 disk chunks; cross_start (nchunk+1,), cross (C,)
             uint64: the cross-chunk pairs of each chunk (:func:`chunks`).
         pfx, pfy, touch: (P,) float, float, int8 work arrays of the cross pairs.
@@ -153,8 +167,6 @@ class PairIndex(NamedTuple):
     pj: np.ndarray
     row: np.ndarray
     split: np.ndarray
-    psx: np.ndarray
-    psy: np.ndarray
     bounds: np.ndarray
     cross_start: np.ndarray
     cross: np.ndarray
@@ -163,13 +175,23 @@ class PairIndex(NamedTuple):
     touch: np.ndarray
 
 
-def index(pairs, shift, width, height, n, nchunk) -> PairIndex:
+def pair_record(xi, shift, width, height) -> np.ndarray:
+    """The pair record (P, 5) (see :data:`XI` ...) of a list with springs ``xi`` (P,) [m]
+    and periodic images ``shift`` (P, 2) int in a box of periods ``width``, ``height``
+    [m] (height 0: not periodic); forces zero."""
+    rec = np.zeros((len(xi), PAIR_FIELDS))
+    rec[:, XI] = xi
+    rec[:, SX] = shift[:, 0] * float(width)
+    rec[:, SY] = shift[:, 1] * float(height)
+    return rec
+
+
+def index(pairs, n, nchunk) -> PairIndex:
     """The :class:`PairIndex` of an (i, j)-sorted list.
 
     Args:
-        pairs: (P, 2) int, i < j, sorted by (i, j); shift: (P, 2) int periodic images;
-        width, height: box periods [m] (height 0: not periodic); n: number of disks;
-        nchunk: disk chunks (threads).
+        pairs: (P, 2) int, i < j, sorted by (i, j); n: number of disks; nchunk: disk
+            chunks (threads).
     """
     pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
     row = np.searchsorted(pairs[:, 0], np.arange(n + 1))
@@ -180,31 +202,36 @@ def index(pairs, shift, width, height, n, nchunk) -> PairIndex:
     return PairIndex(np.ascontiguousarray(pairs[:, 0], dtype=np.uint32),
                      np.ascontiguousarray(pairs[:, 1], dtype=np.uint32),
                      row.astype(np.uint64), split.astype(np.uint64),
-                     shift[:, 0] * float(width),
-                     shift[:, 1] * float(height), bounds.astype(np.uint32),
-                     cross_start.astype(np.uint64), cross.astype(np.uint64),
+                     bounds.astype(np.uint32), cross_start.astype(np.uint64),
+                     cross.astype(np.uint64),
                      np.zeros(npairs), np.zeros(npairs), np.zeros(npairs, np.int8))
 
 
-def _advance(D, A, mass, pi, pj, row, split, psx, psy, xi, fn, ft, xi_base, fn_base,
-             ft_base, ref_pos, height, gravity, law, dt, half_skin, lim, nsteps,
-             forces_pending, bounds, cross_start, cross, pfx, pfy, touch):
+def _advance(D, A, mass, pi, pj, row, split, S, xi_base, fn_base, ft_base, ref_pos,
+             height, gravity, law, dt, half_skin, lim, nsteps, phase, bounds, cross_start,
+             cross, pfx, pfy, touch):
     """The step loop, written once and compiled twice (serially and multithreaded).
 
-    ``D`` and ``A`` are the flattened records (see :data:`X`); their kick factors are for
-    ``dt``, and ``dt = 0`` evaluates forces without kicks or drift. Disks are split into
-    contiguous chunks ``bounds[t]:bounds[t+1]``, one per thread (one chunk when serial).
+    ``D``, ``A`` and ``S`` are the flattened records (see :data:`X`, :data:`XI`); the
+    kick factors are for ``dt``, and ``dt = 0`` evaluates forces without kicks or drift.
+    Disks are split into contiguous chunks ``bounds[t]:bounds[t+1]``, one per thread (one
+    chunk when serial).
     Each step is three loops over chunks:
 
-    1. half kick and drift of the chunk's disks, noting whether one moved skin/2; their
-       force registers are then reset to gravity;
+    1. drift of the chunk's disks, noting whether one moved skin/2; at the first step of
+       a call (phase AT_STEP) with the opening half kick and angle drift before it, and
+       the force registers then reset to gravity;
     2. the *cross* pairs ``cross[cross_start[t]:cross_start[t+1]]`` (i in an earlier
        chunk, j in chunk t, in list order): each is computed once here, its force applied
        to j, and stored in (pfx, pfy, touch) for i;
     3. the rows of the (i, j)-sorted list of the chunk's disks in order: each pair's force
        summed into i's registers and scattered onto j (the pairs with j beyond the chunk,
-       the tail ``split[i]:row[i+1]`` of each row, come from step 2); once its row is done a disk's force is complete (its lower pairs came
-       earlier), so its base contact and closing half kick follow at once.
+       the tail ``split[i]:row[i+1]`` of each row, come from step 2); once its row is
+       done a disk's force is complete (its lower pairs came earlier), so its base
+       contact and closing half kick follow at once: on the call's last step the forces
+       are stored, on the others the next step's opening half kick and angle drift
+       follow and the registers are reset to gravity (no later pair of this step reads
+       the disk).
 
     So every disk sums gravity, its pairs in list order, then the base, whatever the
     chunking: serial and multithreaded runs are bit-identical. Within a step, loop 3
@@ -223,7 +250,10 @@ def _advance(D, A, mass, pi, pj, row, split, psx, psy, xi, fn, ft, xi_base, fn_b
     flag = np.zeros(nchunk, np.int64)
     done = 0
     while True:
-        if forces_pending:
+        if phase == PENDING:
+            # the last pass of the call stores the forces and closes the step; the others
+            # also take the next step's opening kick and angle drift and leave gravity
+            store = not kick or done + 1 >= nsteps
             for t in prange(nchunk):
                 for q in range(cross_start[t], cross_start[t + 1]):
                     p = cross[q]
@@ -231,21 +261,22 @@ def _advance(D, A, mass, pi, pj, row, split, psx, psy, xi, fn, ft, xi_base, fn_b
                     j = pj[p]
                     a = DISK_FIELDS * i
                     b = DISK_FIELDS * j
-                    dx = D[b + X] + psx[p] - D[a + X]
-                    dy = D[b + Y] + psy[p] - D[a + Y]
+                    q = PAIR_STRIDE * p
+                    dx = D[b + X] + S[q + SX] - D[a + X]
+                    dy = D[b + Y] + S[q + SY] - D[a + Y]
                     ri = D[a + R]
                     rj = D[b + R]
                     rs = ri + rj
                     d2 = fma(dx, dx, dy * dy)
                     if not d2 < rs * rs:
-                        xi[p] = fn[p] = ft[p] = 0.0
+                        S[q + XI] = S[q + FN] = S[q + FT] = 0.0
                         touch[p] = 0
                         continue
-                    fx, fy, fn[p], f_t, xi[p], delta = pair_contact(
+                    fx, fy, S[q + FN], f_t, S[q + XI], delta = pair_contact(
                         dx, dy, d2, rs, D[a + VX] - D[b + VX], D[a + VY] - D[b + VY],
-                        fma(D[b + W], rj, D[a + W] * ri), xi[p], kn, kt,
+                        fma(D[b + W], rj, D[a + W] * ri), S[q + XI], kn, kt,
                         pair_eta(mass, i, j, eta_c, coef), eta_t, mu, dt)
-                    ft[p] = f_t
+                    S[q + FT] = f_t
                     pfx[p] = fx
                     pfy[p] = fy
                     c = FORCE_FIELDS * j
@@ -260,25 +291,27 @@ def _advance(D, A, mass, pi, pj, row, split, psx, psy, xi, fn, ft, xi_base, fn_b
                     a = DISK_FIELDS * i
                     c = FORCE_FIELDS * i
                     xi_, yi, ri = D[a + X], D[a + Y], D[a + R]
-                    vxi, vyi, wri = D[a + VX], D[a + VY], D[a + W] * ri
+                    vxi, vyi, wi = D[a + VX], D[a + VY], D[a + W]
+                    wri = wi * ri
                     fxi, fyi, tqi = A[c + FX], A[c + FY], A[c + TQ]
                     bad = False
                     for p in range(row[i], split[i]):
                         j = pj[p]
                         b = DISK_FIELDS * j
-                        dx = D[b + X] + psx[p] - xi_
-                        dy = D[b + Y] + psy[p] - yi
+                        q = PAIR_STRIDE * p
+                        dx = D[b + X] + S[q + SX] - xi_
+                        dy = D[b + Y] + S[q + SY] - yi
                         rj = D[b + R]
                         rs = ri + rj
                         d2 = fma(dx, dx, dy * dy)
                         if not d2 < rs * rs:
-                            xi[p] = fn[p] = ft[p] = 0.0
+                            S[q + XI] = S[q + FN] = S[q + FT] = 0.0
                             continue
-                        fx, fy, fn[p], f_t, xi[p], delta = pair_contact(
+                        fx, fy, S[q + FN], f_t, S[q + XI], delta = pair_contact(
                             dx, dy, d2, rs, vxi - D[b + VX], vyi - D[b + VY],
-                            fma(D[b + W], rj, wri), xi[p], kn, kt,
+                            fma(D[b + W], rj, wri), S[q + XI], kn, kt,
                             pair_eta(mass, i, j, eta_c, coef), eta_t, mu, dt)
-                        ft[p] = f_t
+                        S[q + FT] = f_t
                         fxi += fx
                         fyi += fy
                         tqi = fma(ri, f_t, tqi)
@@ -292,7 +325,7 @@ def _advance(D, A, mass, pi, pj, row, split, psx, psy, xi, fn, ft, xi_base, fn_b
                         if k != 0:
                             fxi += pfx[p]
                             fyi += pfy[p]
-                            tqi = fma(ri, ft[p], tqi)
+                            tqi = fma(ri, S[PAIR_STRIDE * p + FT], tqi)
                             bad |= k == 2
                     # the base (a wall at y = 0), after all pairs
                     delta = ri - yi
@@ -309,42 +342,61 @@ def _advance(D, A, mass, pi, pj, row, split, psx, psy, xi, fn, ft, xi_base, fn_b
                         bad |= delta > MAX_OVERLAP * ri
                     else:
                         xi_base[i] = fn_base[i] = ft_base[i] = 0.0
-                    A[c + FX] = fxi
-                    A[c + FY] = fyi
-                    A[c + TQ] = tqi
                     if kick:       # closing half kick
-                        D[a + VX] = fma(D[a + KM], fxi, vxi)
-                        D[a + VY] = fma(D[a + KM], fyi, vyi)
-                        D[a + W] = fma(D[a + KI], tqi, D[a + W])
+                        vxi = fma(D[a + KM], fxi, vxi)
+                        vyi = fma(D[a + KM], fyi, vyi)
+                        wi = fma(D[a + KI], tqi, wi)
+                    if store:
+                        A[c + FX] = fxi
+                        A[c + FY] = fyi
+                        A[c + TQ] = tqi
+                    else:          # the next opening half kick, with the same forces
+                        vxi = fma(D[a + KM], fxi, vxi)
+                        vyi = fma(D[a + KM], fyi, vyi)
+                        wi = fma(D[a + KI], tqi, wi)
+                        A[c + TH] = fma(dt, wi, A[c + TH])
+                        A[c + FX] = mass[i] * gx
+                        A[c + FY] = mass[i] * gy
+                        A[c + TQ] = 0.0
+                    if kick:
+                        D[a + VX] = vxi
+                        D[a + VY] = vyi
+                        D[a + W] = wi
                     if bad and first == n:
                         first = i
                 flag[t] = first
             done += 1
+            phase = AT_STEP if store else KICKED
             for t in range(nchunk):
                 if flag[t] < n:
-                    return done, BAD, flag[t]
+                    return done, BAD, flag[t], phase
         if done >= nsteps:
-            return done, OK, -1
-        forces_pending = True
+            return done, OK, -1, phase
+        opening = phase == AT_STEP
+        phase = PENDING
         for t in prange(nchunk):
             moved = False
             for i in range(bounds[t], bounds[t + 1]):
                 a = DISK_FIELDS * i
-                c = FORCE_FIELDS * i
-                vx = fma(D[a + KM], A[c + FX], D[a + VX])
-                vy = fma(D[a + KM], A[c + FY], D[a + VY])
-                w = fma(D[a + KI], A[c + TQ], D[a + W])
-                D[a + VX] = vx
-                D[a + VY] = vy
-                D[a + W] = w
+                if opening:     # the opening half kick and the angle, then gravity
+                    c = FORCE_FIELDS * i
+                    vx = fma(D[a + KM], A[c + FX], D[a + VX])
+                    vy = fma(D[a + KM], A[c + FY], D[a + VY])
+                    w = fma(D[a + KI], A[c + TQ], D[a + W])
+                    D[a + VX] = vx
+                    D[a + VY] = vy
+                    D[a + W] = w
+                    A[c + TH] = fma(dt, w, A[c + TH])
+                    A[c + FX] = mass[i] * gx
+                    A[c + FY] = mass[i] * gy
+                    A[c + TQ] = 0.0
+                else:
+                    vx = D[a + VX]
+                    vy = D[a + VY]
                 x = fma(dt, vx, D[a + X])
                 y = fma(dt, vy, D[a + Y])
                 D[a + X] = x
                 D[a + Y] = y
-                A[c + TH] = fma(dt, w, A[c + TH])
-                A[c + FX] = mass[i] * gx
-                A[c + FY] = mass[i] * gy
-                A[c + TQ] = 0.0
                 ex = x - ref_pos[i, 0]
                 ey = y - ref_pos[i, 1]
                 # not <=: a non-finite position (NaN) also asks for a rebuild, where the
@@ -353,7 +405,7 @@ def _advance(D, A, mass, pi, pj, row, split, psx, psy, xi, fn, ft, xi_base, fn_b
             flag[t] = moved
         for t in range(nchunk):
             if flag[t] != 0:
-                return done, REBUILD, -1
+                return done, REBUILD, -1, phase
 
 
 def _variant(fn, name: str):
@@ -372,40 +424,46 @@ _advance_serial = jit()(_variant(_advance, "_advance_serial"))
 _advance_par = jit(parallel=True)(_variant(_advance, "_advance_par"))
 
 
-def advance(D, A, mass, idx, xi, fn, ft, xi_base, fn_base, ft_base, ref_pos, height,
-            gravity, law, dt, half_skin, lim, nsteps, forces_pending, parallel):
+def advance(D, A, mass, idx, S, xi_base, fn_base, ft_base, ref_pos, height, gravity,
+            law, dt, half_skin, lim, nsteps, phase, parallel):
     """Take up to ``nsteps`` velocity-Verlet steps.
 
     Args:
         D, A: (N, 8) disk and (N, 4) force records (:func:`pack_disks`, kick factors for
-            ``dt``), updated in place; A holds the forces [N] and torques [N m] of the
-            last evaluation and the angles [rad].
+            ``dt``), updated in place; at a step boundary A holds the forces [N] and
+            torques [N m] of the last evaluation; its last column is the angles [rad].
         mass: (N,) masses [kg].
-        idx: the :class:`PairIndex` of the neighbour list.
-        xi, fn, ft; xi_base, fn_base, ft_base: pair and base springs [m] and forces [N].
+        idx: the :class:`PairIndex` of the neighbour list; S: (P, 5) its pair record
+            (:func:`pair_record`), springs and forces updated in place.
+        xi_base, fn_base, ft_base: (N,) base springs [m] and forces [N].
         ref_pos: (N, 2) positions at the last build; half_skin: skin/2 [m].
         lim: a pair overlap above this [m] is flagged (:func:`overlap_limit`).
         height (0: base at y = 0) [m], gravity (2,) [m/s^2], law (8,), dt [s]: as named.
-        forces_pending: True when the last call returned REBUILD after its drift (the
-            force registers then hold gravity), so the step must be finished (forces +
-            closing kick) before new steps start; with ``nsteps = 0`` the call only
-            finishes that step (or, with dt = 0, evaluates the forces at rest).
+        phase: where the state stands, as the last call returned it: AT_STEP (a step
+            boundary: full-step velocities, A holds forces), PENDING (the last call
+            returned REBUILD after its drift: A holds gravity, the step's forces and
+            closing kick are due before new steps start; with ``nsteps = 0`` the call
+            only finishes that step, or with dt = 0 evaluates the forces at rest) or
+            KICKED (a flagged step inside a call: the velocities and angles already
+            carry the next step's opening kick and A holds gravity).
         parallel: run the chunks on threads. The choice is made here, in Python: a
             compiled caller of the multithreaded variant would start numba's worker
             threads even for serial runs, and they were seen to burn a second core.
 
     Returns:
-        (steps completed, status OK/REBUILD/BAD, the flagged disk for BAD or -1): BAD,
-        after the step is complete, for a pair overlap above ``lim`` (flagging the pair's
-        i) or a base overlap above MAX_OVERLAP of the radius, the first such disk. A
-        non-finite position is never within the skin: it ends the call as REBUILD, so
-        the caller checks for non-finite values before it rebuilds. On REBUILD the count excludes the step
-        whose drift is done and whose forces are pending.
+        (steps completed, status OK/REBUILD/BAD, the flagged disk for BAD or -1, the
+        phase to pass to the next call): BAD, after the step is complete, for a pair
+        overlap above ``lim`` (flagging the pair's i) or a base overlap above
+        MAX_OVERLAP of the radius, the first such disk. A non-finite position is never
+        within the skin: it ends the call as REBUILD, so the caller checks for
+        non-finite values before it rebuilds. On REBUILD the count excludes the step
+        whose drift is done and whose forces are pending. OK always ends at a step
+        boundary (AT_STEP).
     """
     step_loop = _advance_par if parallel else _advance_serial
-    return step_loop(D.reshape(-1), A.reshape(-1), mass, *idx[:6], xi, fn, ft, xi_base,
-                     fn_base, ft_base, ref_pos, height, gravity, law, dt, half_skin, lim,
-                     nsteps, forces_pending, *idx[6:])
+    return step_loop(D.reshape(-1), A.reshape(-1), mass, *idx[:4], S.reshape(-1),
+                     xi_base, fn_base, ft_base, ref_pos, height, gravity, law, dt,
+                     half_skin, lim, nsteps, phase, *idx[4:])
 
 
 def overlap_limit(radius) -> float:
@@ -438,10 +496,13 @@ def compute_forces(pos, vel, omega, radius, mass, inertia, force, torque, pairs,
     D = pack_disks(pos, vel, omega, radius, mass, inertia, dt)
     A = np.zeros((n, FORCE_FIELDS))
     gravity_forces(A, mass, gravity)
-    idx = index(pairs, shift, width, height, n, nchunk)
-    done, status, disk = advance(D, A, mass, idx, xi, fn, ft, xi_base, fn_base,
-                                 ft_base, pos, height, gravity, law, dt, 0.0,
-                                 overlap_limit(radius), 0, True, nchunk > 1)
+    S = pair_record(xi, shift, width, height)
+    S[:, FN] = fn
+    S[:, FT] = ft
+    done, status, disk, _ = advance(D, A, mass, index(pairs, n, nchunk), S, xi_base,
+                                    fn_base, ft_base, pos, height, gravity, law, dt, 0.0,
+                                    overlap_limit(radius), 0, PENDING, nchunk > 1)
+    xi[:], fn[:], ft[:] = S[:, XI], S[:, FN], S[:, FT]
     vel[:] = D[:, VX:VY + 1]
     omega[:] = D[:, W]
     force[:] = A[:, FX:FY + 1]
