@@ -1,11 +1,16 @@
 """Scale benchmark of the LAMMPS backend: the paper's protocol on a wide pile of N disks
 on MPI ranks, then the diskpile analysis of the result.
 
-Run from the repository root (the default is the issue's 100,000-disk pile on 2 ranks,
-which takes many hours on a 2-core machine; see docs/lammps.md for the estimate)::
+Run from the repository root; the issue's 100,000-disk pile on 2 ranks as measured in
+docs/lammps.md (42 minutes on this 2-core machine), and a small one::
 
-    .venv/bin/python benchmarks/lammps_scale.py --n 100000 --np 2 --out runs/scale100k
+    .venv/bin/python benchmarks/lammps_scale.py --n 100000 --np 2 --dt 1.3e-5 \
+        --fast-fraction 1e-3 --max-layer-time 0.15 --out runs/scale100k
     .venv/bin/python benchmarks/lammps_scale.py --n 2000 --np 1 --out /tmp/scale2k   # minutes
+
+With the paper's rules (the defaults: fast fraction 0, layers up to 0.3 s) a pile this
+wide takes hours: some disk of 10^5 always moves, so every layer waits its longest time
+and the relaxation waits on the fastest carrying disk.
 
 The pile keeps the paper's height (about 20 layers): the box is ``25 * N / 495`` largest
 diameters wide and each layer holds as many disks as the box is wide in D_max, so the
