@@ -4,7 +4,11 @@ cross-validated against the native engine on the 60-disk pile (docs/lammps.md)."
 from __future__ import annotations
 
 import dataclasses
+import json
+import signal
+import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -14,8 +18,9 @@ from diskpile.analysis import Options
 from diskpile.cli.main import main
 from diskpile.io import load_run
 from diskpile.lammps import LammpsError, LammpsExperiment, command_line
+from diskpile.lammps.runner import PROGRESS
 from diskpile.lammps.xval import compare, run_both
-from diskpile.protocol import Experiment
+from diskpile.protocol import Experiment, RunError
 
 try:
     command_line()
@@ -141,3 +146,48 @@ def test_fast_fraction_in_the_deck(small_cfg, reference, tmp_path):
         assert run.stages["before"].attrs["status"] == status
         deck = (tmp_path / status / "lammps" / "in.diskpile").read_text()
         assert "c_sums[9]<=0.05*c_sums[1]" in deck and "c_maxs[2]<" not in deck
+
+
+def test_interrupted_run_resumes_after_the_last_saved_stage(small_cfg, tmp_path):
+    """Ctrl-C after the first relaxation was saved: the second call runs only the gravity
+    change and the second relaxation, from LAMMPS's restart file (springs and wall
+    history included), and ends where an uninterrupted run ends (not bit for bit: a
+    restart evaluates its first forces with full-step velocities; measured 3e-15 m)."""
+    cfg = tmp_path / "slow.toml"     # a longer hold, so the run is caught in relax_after
+    cfg.write_text(SMALL.read_text().replace("hold_time = 0.005", "hold_time = 0.3"))
+    out, full = tmp_path / "run", tmp_path / "full"
+    args = ["run", str(cfg), "--backend", "lammps", "--quiet", "--out"]
+    proc = subprocess.Popen([sys.executable, "-m", "diskpile", *args, str(out)])
+    progress = out / "lammps" / PROGRESS
+    deadline = time.monotonic() + 300
+    while not (progress.exists() and "relax" in json.loads(progress.read_text())["saved"]):
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(60) == 130 and not (out / "run.h5").exists()
+    assert main([*args, str(out)]) == 0
+    log = (out / "lammps" / "log.lammps").read_text()
+    assert "read_restart stage_before.restart" in log    # this execution's log only:
+    assert "@ deposit " not in log and "@ relax " not in log and "@ relax_after " in log
+    assert not progress.exists()
+    assert main([*args, str(full)]) == 0
+    resumed, whole = load_run(out / "run.h5"), load_run(full / "run.h5")
+    assert resumed.status == whole.status == "complete"
+    for name in ("deposited", "before", "after"):
+        a, b = resumed.stages[name].state, whole.stages[name].state
+        np.testing.assert_allclose(a.pos, b.pos, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(a.contacts.fn_base, b.contacts.fn_base, rtol=0,
+                                   atol=1e-9)
+    res, full_res = resumed.progress["results"], whole.progress["results"]
+    assert [res[s]["steps"] for s in res] == [full_res[s]["steps"] for s in full_res]
+    # a run of another configuration in the folder is refused, the saved one untouched
+    other = tmp_path / "other.toml"
+    other.write_text(cfg.read_text().replace("seed = 3", "seed = 4"))
+    (out / "run.h5").unlink()
+    progress.write_text(json.dumps({"config": other.read_text(), "stages": [],
+                                    "saved": [], "marks": {}, "diag": {}}))
+    assert main(["run", str(cfg), "--backend", "lammps", "--quiet", "--out", str(out)]) == 2
+    for bad in ("{not json", "[]", '{"config": 1}'):
+        progress.write_text(bad)
+        with pytest.raises(RunError, match=r"progress\.json: unreadable"):
+            LammpsExperiment(small_cfg, out, quiet=True).run()

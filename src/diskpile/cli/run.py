@@ -10,7 +10,8 @@ finished run is only summarised. Exit status 0 at rest, 1 when a relaxation ends
 130 or 143; resume by running it again.
 With --backend lammps the protocol runs on LAMMPS (``mpirun -np N lmp``, or
 --lammps-command) in DIR/lammps/ and is stored in the same DIR/run.h5 (docs/lammps.md);
-an interrupted LAMMPS run starts again from the beginning.
+an interrupted LAMMPS run resumes after the last stage it saved (the deposition, or a
+relaxation that came to rest).
 """
 
 from __future__ import annotations

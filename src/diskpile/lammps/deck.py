@@ -137,13 +137,21 @@ class Deck:
         start: the State to start from when the first stage is not "deposit" (its
             springs are dropped: LAMMPS cannot load contact history), under g =
             ``cfg.gravity.g`` as in :class:`diskpile.protocol.Experiment`.
+        restart: instead, a LAMMPS restart file in ``folder`` to resume from, one that
+            this deck wrote at the end of a stored stage (:meth:`restart_file`; contact
+            history, masses, step and time included).
+
+    At the end of "deposit" and of a "relax" that came to rest the deck writes a restart
+    file (through a temporary name, then ``shell mv``) and prints ``@saved STAGE``.
     """
 
-    def __init__(self, cfg: RunConfig, folder, stages, start: State | None = None):
+    def __init__(self, cfg: RunConfig, folder, stages, start: State | None = None,
+                 restart: str | None = None):
         self.cfg = cfg
         self.folder = Path(folder)
         self.stages = tuple(stages)
         self.start = start
+        self.restart = restart
         self.g0 = cfg.gravity.g
         self.every = cfg.relax.check_every
         self.every_time = self.every * cfg.integration.dt
@@ -158,7 +166,9 @@ class Deck:
     def write(self) -> Path:
         """Write the data files and the deck; returns the deck's path."""
         self.folder.mkdir(parents=True, exist_ok=True)
-        if self.stages[0] == "deposit":
+        if self.restart is not None:
+            first = f"read_restart {self.restart}"
+        elif self.stages[0] == "deposit":
             first = self._write_layers()
         else:
             first = self._write_start()
@@ -169,6 +179,11 @@ class Deck:
                 body += self._store(stage)
         body += ["label finish", 'print "@end"']
         return atomic_write_text(self.folder / DECK, "\n".join(body) + "\n")
+
+    @staticmethod
+    def restart_file(stage: str) -> str:
+        """The restart file written at the end of ``stage`` (a key of STORED)."""
+        return f"stage_{STORED[stage]}.restart"
 
     # -- data files ---------------------------------------------------------------------
     def _write_layers(self) -> str:
@@ -210,10 +225,13 @@ class Deck:
         # the speed bound as diskpile.relax.RestCriteria.satisfied applies it
         speeds = f"c_maxs[2]<{rule.max_speed!r}" if rule.fast_fraction == 0 else \
             f"c_sums[9]<={rule.fast_fraction!r}*c_sums[1]"
+        # a restart file brings units, dimension, atom style, boundaries and masses
+        box = [] if self.restart else ["units si", "dimension 2", "atom_style sphere",
+                                       "boundary p fm p"]
+        masses = [] if self.restart else self.types.set_masses()
         return [
             "# diskpile protocol on LAMMPS (written by diskpile; docs/lammps.md)",
-            "units si", "dimension 2", "atom_style sphere", "boundary p fm p",
-            "processors * 1 1", "comm_modify vel yes", read, *self.types.set_masses(),
+            *box, "processors * 1 1", "comm_modify vel yes", read, *masses,
             "pair_style granular", f"pair_coeff * * {self.pair}",
             f"neighbor {cfg.skin!r} bin", "neigh_modify delay 0 every 1 check yes",
             f"timestep {cfg.integration.dt!r}",
@@ -348,4 +366,8 @@ class Deck:
         ]
         if stage != "deposit":
             lines.append('if "${status} == not_at_rest" then "jump SELF finish"')
+        if stage != "relax_after":
+            part = self.restart_file(stage) + ".part"
+            lines += [f"write_restart {part}", f"shell mv {part} {self.restart_file(stage)}",
+                      f'print "@saved {stage}"']
         return lines

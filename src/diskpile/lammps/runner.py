@@ -6,13 +6,18 @@ the deck prints (one per check: a tqdm bar per stage and the diagnostics), conve
 stage dumps into States and writes ``out/run.h5`` with the stages, attributes and
 diagnostics the native :class:`diskpile.protocol.Experiment` writes, so ``diskpile
 analyse``, ``theory``, ``report`` and ``export`` read it unchanged. A finished run in the
-folder is reused; an interrupted one is run again from the start (LAMMPS writes no
-checkpoints here).
+folder is reused. An interrupted one resumes: the deck writes a LAMMPS restart file at
+the end of the deposition and of a relaxation that came to rest, and the runner keeps
+what it has read so far in ``out/lammps/progress.json`` (written atomically at each of
+them), so a second call runs only the stages after the last one saved. A resumed LAMMPS
+run is not bit for bit the uninterrupted one (its first force evaluation uses full-step
+velocities, LAMMPS's read_restart documentation), unlike a native resume.
 """
 
 from __future__ import annotations
 
 import collections
+import json
 import os
 import shlex
 import shutil
@@ -28,7 +33,7 @@ from tqdm import tqdm
 from .. import config as config_mod
 from ..config import RunConfig
 from ..errors import DiskpileError
-from ..io import load_run, write_run
+from ..io import atomic_write_text, load_run, write_run
 from ..protocol import (RUN_FILE, STAGES, STORED, Outcome, RunError, _Lock,
                         checked_stages)
 from ..relax import rest_criteria
@@ -37,6 +42,8 @@ from .deck import DECK, LOG, Deck
 from .dump import to_state
 
 INSTALL_HINT = 'pip install "diskpile[lammps]"'
+#: what the runner has read of an unfinished run (see the module docstring)
+PROGRESS = "progress.json"
 #: the columns of a check line "@ stage step time layer kinetic max_speed unbalanced
 #: contacts base_contacts gravity potential carrying_max_speed" (the last, the speed the
 #: rest rule bounds, is shown in the progress bar only)
@@ -134,19 +141,64 @@ class LammpsExperiment:
                                    "or engine; use another --out folder")
                 if old.status != "running":
                     return Outcome(self.path, old)
-            deck = Deck(self.cfg, self.folder, self.stages, self.start)
+            done = self._resume_point()
+            if done is None:
+                marks, diag = {}, {k: [] for k in CHECK_FIELDS + ("stage",)}
+                deck = Deck(self.cfg, self.folder, self.stages, self.start)
+            else:
+                stage, marks, diag = done
+                deck = Deck(self.cfg, self.folder,
+                            self.stages[self.stages.index(stage) + 1:], self.start,
+                            restart=Deck.restart_file(stage))
             deck.write()
-            marks, diag = self._execute(cmd + ["-in", DECK, "-log", LOG, "-nonbuf"], deck)
+            self._execute(cmd + ["-in", DECK, "-log", LOG, "-nonbuf"], deck, marks, diag)
             self._store(cmd, marks, diag, deck)
             return Outcome(self.path, load_run(self.path))
 
+    def _resume_point(self):
+        """(the last stage saved, its marks and diagnostics up to it) of an interrupted
+        run of this configuration in the folder, or None (then it starts afresh)."""
+        path = self.folder / PROGRESS
+        if not path.exists():
+            return None
+        try:
+            old = json.loads(path.read_text())
+            same = config_mod.same_config(old["config"], self.cfg) and \
+                tuple(old["stages"]) == self.stages
+            if same:
+                saved = [s for s in old["saved"]
+                         if (self.folder / Deck.restart_file(s)).exists()]
+                if not saved or saved[-1] == self.stages[-1]:
+                    return None
+                stage = saved[-1]
+                last = self.stages.index(stage)
+                marks = {k: dict(v) for k, v in old["marks"].items()
+                         if self.stages.index(k) <= last}
+                keep = sum(1 for st in old["diag"]["stage"] if st <= STAGES.index(stage))
+                diag = {k: list(old["diag"][k][:keep]) for k in CHECK_FIELDS + ("stage",)}
+        except (OSError, ValueError, KeyError, TypeError, AttributeError,
+                DiskpileError) as exc:
+            raise RunError(f"{path}: unreadable ({type(exc).__name__}: {exc}); remove it "
+                           "to start the LAMMPS run afresh") from None
+        if not same:
+            raise RunError(f"{self.out}: holds an unfinished LAMMPS run of a different "
+                           "configuration or stages; use another --out folder")
+        return stage, marks, diag
+
+    def _save_progress(self, marks: dict, diag: dict, saved: list):
+        atomic_write_text(self.folder / PROGRESS, json.dumps(
+            {"config": self.toml, "stages": list(self.stages), "saved": saved,
+             "marks": marks, "diag": diag}))
+
     # -- running ------------------------------------------------------------------------
-    def _execute(self, cmd: list[str], deck: Deck):
-        """Run LAMMPS, following its ``@`` lines; returns (stage marks, diagnostics)."""
-        marks: dict[str, dict] = {}
-        diag = {k: [] for k in CHECK_FIELDS + ("stage",)}
+    def _execute(self, cmd: list[str], deck: Deck, marks: dict, diag: dict):
+        """Run LAMMPS, following its ``@`` lines, adding to the stage ``marks`` and the
+        diagnostics ``diag`` of the stages before (empty for a fresh run)."""
+        saved = list(marks)
         screen: collections.deque = collections.deque(maxlen=20)
-        bar, wall0, ended = None, time.perf_counter(), False
+        # wall times continue those of the stages already done
+        done_wall = max((m["wall"] for m in marks.values()), default=0.0)
+        bar, wall0, ended = None, time.perf_counter() - done_wall, False
         try:
             proc = subprocess.Popen(cmd, cwd=self.folder, stdout=subprocess.PIPE,
                                     stderr=subprocess.STDOUT, text=True, bufsize=1,
@@ -185,6 +237,9 @@ class LammpsExperiment:
                     if bar is not None:
                         bar.close()
                         bar = None
+                elif word[0] == "@saved":
+                    saved.append(word[1])
+                    self._save_progress(marks, diag, saved)
                 elif word[0] == "@end":
                     ended = True
             rc = proc.wait()
@@ -198,7 +253,6 @@ class LammpsExperiment:
         if rc != 0 or not ended:
             raise LammpsError(f"LAMMPS failed in {self.folder} (exit status {rc}): "
                               f"{_log_tail(self.folder, screen)}")
-        return marks, diag
 
     # -- the run file -------------------------------------------------------------------
     def _store(self, cmd: list[str], marks: dict, diag: dict, deck: Deck):
@@ -240,3 +294,5 @@ class LammpsExperiment:
         write_run(self.path, status="not_at_rest" if not_at_rest else "complete",
                   config=self.toml, seed=cfg.seed, progress=progress, stages=stored,
                   diagnostics=arrays)
+        # the run file now holds it all: a later call reuses it, or starts afresh
+        (self.folder / PROGRESS).unlink(missing_ok=True)
