@@ -221,10 +221,11 @@ def _advance(D, A, mass, pi, pj, row, split, S, xi_base, fn_base, ft_base, ref_p
     1. drift of the chunk's disks, noting whether one moved skin/2; at the first step of
        a call (phase AT_STEP) with the opening half kick and angle drift before it, and
        the force registers then reset to gravity;
-    2. the *cross* pairs ``cross[cross_start[t]:cross_start[t+1]]`` (i in an earlier
-       chunk, j in chunk t, in list order): each is computed once here, its force applied
-       to j, and stored in (pfx, pfy, touch) for i;
-    3. the rows of the (i, j)-sorted list of the chunk's disks in order: each pair's force
+    2. the *cross* pairs (i and j in different chunks), the whole list in equal slices
+       over the threads: each is computed once here and stored in (pfx, pfy, touch);
+    3. first the chunk's cross pairs ``cross[cross_start[t]:cross_start[t+1]]`` (j in
+       chunk t, in list order) applied to their j; then the rows of the (i, j)-sorted
+       list of the chunk's disks in order: each pair's force
        summed into i's registers and scattered onto j (the pairs with j beyond the chunk,
        the tail ``split[i]:row[i+1]`` of each row, come from step 2); once its row is
        done a disk's force is complete (its lower pairs came earlier), so its base
@@ -247,6 +248,7 @@ def _advance(D, A, mass, pi, pj, row, split, S, xi_base, fn_base, ft_base, ref_p
     gx = gravity[0]
     gy = gravity[1]
     has_base = height == 0.0
+    ncross = cross.shape[0]
     flag = np.zeros(nchunk, np.int64)
     done = 0
     while True:
@@ -254,9 +256,9 @@ def _advance(D, A, mass, pi, pj, row, split, S, xi_base, fn_base, ft_base, ref_p
             # the last pass of the call stores the forces and closes the step; the others
             # also take the next step's opening kick and angle drift and leave gravity
             store = not kick or done + 1 >= nsteps
-            for t in prange(nchunk):
-                for q in range(cross_start[t], cross_start[t + 1]):
-                    p = cross[q]
+            for t in prange(nchunk):       # the cross pairs in equal slices, one per thread
+                for k in range(ncross * t // nchunk, ncross * (t + 1) // nchunk):
+                    p = cross[k]
                     i = pi[p]
                     j = pj[p]
                     a = DISK_FIELDS * i
@@ -272,19 +274,22 @@ def _advance(D, A, mass, pi, pj, row, split, S, xi_base, fn_base, ft_base, ref_p
                         S[q + XI] = S[q + FN] = S[q + FT] = 0.0
                         touch[p] = 0
                         continue
-                    fx, fy, S[q + FN], f_t, S[q + XI], delta = pair_contact(
+                    pfx[p], pfy[p], S[q + FN], S[q + FT], S[q + XI], delta = pair_contact(
                         dx, dy, d2, rs, D[a + VX] - D[b + VX], D[a + VY] - D[b + VY],
                         fma(D[b + W], rj, D[a + W] * ri), S[q + XI], kn, kt,
                         pair_eta(mass, i, j, eta_c, coef), eta_t, mu, dt)
-                    S[q + FT] = f_t
-                    pfx[p] = fx
-                    pfy[p] = fy
-                    c = FORCE_FIELDS * j
-                    A[c + FX] -= fx
-                    A[c + FY] -= fy
-                    A[c + TQ] = fma(rj, f_t, A[c + TQ])
                     touch[p] = 2 if delta > lim else 1
             for t in prange(nchunk):
+                # the chunk's cross pairs onto their j, in list order (before its rows)
+                for k in range(cross_start[t], cross_start[t + 1]):
+                    p = cross[k]
+                    if touch[p] != 0:
+                        j = pj[p]
+                        c = FORCE_FIELDS * j
+                        A[c + FX] -= pfx[p]
+                        A[c + FY] -= pfy[p]
+                        A[c + TQ] = fma(D[DISK_FIELDS * j + R], S[PAIR_STRIDE * p + FT],
+                                        A[c + TQ])
                 hi = bounds[t + 1]
                 first = n
                 for i in range(bounds[t], hi):
@@ -515,6 +520,11 @@ def chunks(pairs, row, nchunk):
     """Split N disks into ``nchunk`` contiguous chunks of about equal work, and list the
     cross pairs of each (i in an earlier chunk, j in it), in list order.
 
+    A chunk's rows are computed by its thread except the pairs that reach beyond it, which
+    all threads share (:func:`_advance`, loop 2); counting each pair half at its i and
+    half at its j splits the rest evenly (a split at i alone left the first of two chunks
+    with its cross pairs' share missing).
+
     Args:
         pairs: (P, 2) int64 sorted by (i, j); row: (N+1,) first pair of each disk i.
 
@@ -527,11 +537,16 @@ def chunks(pairs, row, nchunk):
     bounds = np.empty(nchunk + 1, np.int64)
     bounds[0] = 0
     bounds[nchunk] = n
+    below = np.zeros(n + 1, np.int64)      # below[k]: pairs whose j < k
+    for p in range(npairs):
+        below[pairs[p, 1] + 1] += 1
+    for k in range(n):
+        below[k + 1] += below[k]
     total = 2.0 * npairs + n
     k = 0
     for t in range(1, nchunk):
         target = total * t / nchunk
-        while k < n and 2.0 * row[k] + k < target:
+        while k < n and row[k] + below[k] + k < target:
             k += 1
         bounds[t] = k
     owner = np.empty(n, np.int64)
