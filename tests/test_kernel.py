@@ -150,3 +150,28 @@ def test_chunked_forces_are_bit_identical_to_serial(rng, nchunk):
         out.append(arrays)
     for a, b in zip(*out):
         np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("nchunk", [2, 3])
+def test_chunks_balance_the_rows_left_to_each_thread(rng, nchunk):
+    """A chunk's thread computes the pairs with both disks in it (2 units each) and its
+    disks (1 each); the pairs between chunks are shared by all threads. Counting each
+    pair half at i and half at j balances the first part to within a row's work (a split
+    at i alone leaves the first of two chunks short by its cross pairs)."""
+    st = random_state(rng, 40, 12, periodic_y=False)
+    pairs, _ = neighbors.build(st.pos, st.radius, st.box.width, 0.0, 0.0008)
+    idx = kernel.index(pairs, st.n, nchunk)
+    b = idx.bounds.astype(np.int64)
+    owner = np.searchsorted(b, np.arange(st.n), side="right") - 1
+    inside = owner[pairs[:, 0]] == owner[pairs[:, 1]]
+    work = 2 * np.bincount(owner[pairs[inside, 0]], minlength=nchunk) + np.diff(b)
+    assert len(idx.cross) == np.sum(~inside) > 0
+    row_work = 2 * np.bincount(pairs[:, 0], minlength=st.n).max() + 1
+    assert work.max() - work.min() <= 2 * row_work + 2 * len(idx.cross) / nchunk ** 2, work
+    # the split at i alone, for comparison: the first chunk is lighter by its cross pairs
+    two = np.searchsorted(np.cumsum(2 * np.bincount(pairs[:, 0], minlength=st.n) + 1),
+                          (2 * len(pairs) + st.n) / 2)
+    if nchunk == 2:
+        w0 = 2 * np.sum(pairs[:, 1] < two) + two
+        w1 = 2 * np.sum(pairs[:, 0] >= two) + st.n - two
+        assert abs(work[1] - work[0]) < abs(w1 - w0)
