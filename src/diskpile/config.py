@@ -195,6 +195,13 @@ class Section:
             if "range" in f.metadata:
                 _check_range(value, f.metadata["range"], name)
 
+    def _check_order(self, low: str, high: str) -> None:
+        """Raise ConfigError unless field ``low`` <= field ``high``."""
+        a, b = getattr(self, low), getattr(self, high)
+        if not a <= b:
+            raise ConfigError(f"{_qualify(self.key, low)} = {a!r}: must be <= "
+                              f"{_qualify(self.key, high)} = {b!r}")
+
     def to_dict(self) -> dict[str, Any]:
         """The configuration as nested plain dicts (tuples become lists), keyed as in TOML."""
         out: dict[str, Any] = {}
@@ -349,10 +356,7 @@ class IntegrationConfig(Section):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if not self.skin_min_dmax <= self.skin_dmax:
-            raise ConfigError(
-                f"integration.skin_min_dmax = {self.skin_min_dmax!r}: must be "
-                f"<= integration.skin_dmax = {self.skin_dmax!r}")
+        self._check_order("skin_min_dmax", "skin_dmax")
 
 
 @dataclass(frozen=True)
@@ -404,10 +408,7 @@ class DepositionConfig(Section):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if not self.min_layer_time <= self.max_layer_time:
-            raise ConfigError(
-                f"deposition.min_layer_time = {self.min_layer_time!r}: must be <= "
-                f"deposition.max_layer_time = {self.max_layer_time!r}")
+        self._check_order("min_layer_time", "max_layer_time")
 
 
 @dataclass(frozen=True)

@@ -172,14 +172,12 @@ class Engine:
         self._ref = self._pos.copy()
         self._index()
 
-    def _set_pairs(self, xi, fn=None, ft=None):
+    def _set_pairs(self, xi, fn=0.0, ft=0.0):
         """The pair record of the current list (springs ``xi`` [m], forces [N] or zero)
         and its named column views ``_xi``, ``_fn``, ``_ft``."""
-        self._S = kernel.pair_record(xi, self._shift, self._width, self._height)
+        self._S = kernel.pair_record(xi, self._shift, self._width, self._height, fn, ft)
         self._xi, self._fn, self._ft = (self._S[:, k] for k in (kernel.XI, kernel.FN,
                                                                   kernel.FT))
-        if fn is not None:
-            self._fn[:], self._ft[:] = fn, ft
 
     def _index(self):
         self._idx = kernel.index(self._pairs, len(self._radius), self._nchunk())

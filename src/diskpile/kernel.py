@@ -175,12 +175,14 @@ class PairIndex(NamedTuple):
     touch: np.ndarray
 
 
-def pair_record(xi, shift, width, height) -> np.ndarray:
+def pair_record(xi, shift, width, height, fn=0.0, ft=0.0) -> np.ndarray:
     """The pair record (P, 5) (see :data:`XI` ...) of a list with springs ``xi`` (P,) [m]
     and periodic images ``shift`` (P, 2) int in a box of periods ``width``, ``height``
-    [m] (height 0: not periodic); forces zero."""
+    [m] (height 0: not periodic); forces ``fn``, ``ft`` (P,) [N], default zero."""
     rec = np.zeros((len(xi), PAIR_FIELDS))
     rec[:, XI] = xi
+    rec[:, FN] = fn
+    rec[:, FT] = ft
     rec[:, SX] = shift[:, 0] * float(width)
     rec[:, SY] = shift[:, 1] * float(height)
     return rec
@@ -501,9 +503,7 @@ def compute_forces(pos, vel, omega, radius, mass, inertia, force, torque, pairs,
     D = pack_disks(pos, vel, omega, radius, mass, inertia, dt)
     A = np.zeros((n, FORCE_FIELDS))
     gravity_forces(A, mass, gravity)
-    S = pair_record(xi, shift, width, height)
-    S[:, FN] = fn
-    S[:, FT] = ft
+    S = pair_record(xi, shift, width, height, fn, ft)
     done, status, disk, _ = advance(D, A, mass, index(pairs, n, nchunk), S, xi_base,
                                     fn_base, ft_base, pos, height, gravity, law, dt, 0.0,
                                     overlap_limit(radius), 0, PENDING, nchunk > 1)

@@ -49,6 +49,8 @@ PROGRESS = "progress.json"
 #: rest rule bounds, is shown in the progress bar only)
 CHECK_FIELDS = ("step", "time", "layer", "kinetic", "max_speed", "unbalanced", "contacts",
                 "base_contacts", "gravity", "potential")
+#: the diagnostics the runner keeps per check: the check line's fields and the stage
+DIAG_KEYS = CHECK_FIELDS + ("stage",)
 
 
 class LammpsError(DiskpileError, RuntimeError):
@@ -143,7 +145,7 @@ class LammpsExperiment:
                     return Outcome(self.path, old)
             done = self._resume_point()
             if done is None:
-                marks, diag = {}, {k: [] for k in CHECK_FIELDS + ("stage",)}
+                marks, diag = {}, {k: [] for k in DIAG_KEYS}
                 deck = Deck(self.cfg, self.folder, self.stages, self.start)
             else:
                 stage, marks, diag = done
@@ -175,7 +177,7 @@ class LammpsExperiment:
                 marks = {k: dict(v) for k, v in old["marks"].items()
                          if self.stages.index(k) <= last}
                 keep = sum(1 for st in old["diag"]["stage"] if st <= STAGES.index(stage))
-                diag = {k: list(old["diag"][k][:keep]) for k in CHECK_FIELDS + ("stage",)}
+                diag = {k: list(old["diag"][k][:keep]) for k in DIAG_KEYS}
         except (OSError, ValueError, KeyError, TypeError, AttributeError,
                 DiskpileError) as exc:
             raise RunError(f"{path}: unreadable ({type(exc).__name__}: {exc}); remove it "
@@ -194,6 +196,8 @@ class LammpsExperiment:
     def _execute(self, cmd: list[str], deck: Deck, marks: dict, diag: dict):
         """Run LAMMPS, following its ``@`` lines, adding to the stage ``marks`` and the
         diagnostics ``diag`` of the stages before (empty for a fresh run)."""
+        # a resumed run's marks are those of the stages up to the one it resumes from,
+        # each of them saved (perturb, the one stage without a restart, is never the last)
         saved = list(marks)
         screen: collections.deque = collections.deque(maxlen=20)
         # wall times continue those of the stages already done
