@@ -5,13 +5,13 @@ Run from the repository root::
     .venv/bin/python benchmarks/ablate.py                 # print the table
     .venv/bin/python benchmarks/ablate.py --write BENCHMARKS.md
 
-Each variant is a copy of ``src/`` in a temporary folder with one textual edit of
+Each variant is a copy of ``src/`` in a temporary folder with textual edits of
 ``kernel.py`` (an edit that no longer matches the kernel stops the script). The variants
 run in separate processes, alternating round by round, on ``engine.py``'s cached
 495-disk pile at rest (1 thread, dt = 3.16e-7 s); the table has the medians of the rounds
-and, from their differences, what each part of a step costs. Removing the contact law
-leaves the pile without support, so those variants fall freely during the short timed
-run (a few micrometres: no rebuild), which changes no cost but the one removed.
+and, from their differences, what each part of a step costs. Removing the pair loop
+leaves the pile without contact forces, so those variants fall freely during the short
+timed run (a few micrometres: no rebuild), which changes no cost but the one removed.
 """
 
 from __future__ import annotations
@@ -32,25 +32,24 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 SECTION = ("<!-- bench:ablate:start -->", "<!-- bench:ablate:end -->")
 
-#: the serial row loop's touch test, its row range and the drift loop's disk range
-TOUCH = """                        if not d2 < rs * rs:
-                            S[q + XI] = S[q + FN] = S[q + FT] = 0.0
-                            continue
+#: the pair loop's slice, the disk loop's two pair sums and the drift loop's disk range
+PAIRS = """                for p in range(np.uint64(npairs * t // nchunk),
+                               np.uint64(npairs * (t + 1) // nchunk)):
 """
-ROWS = """                    for p in range(row[i], split[i]):
-"""
+SUMS = [("for k in range(trow[i], trow[i + 1]):", "for k in range(trow[i], trow[i]):"),
+        ("for p in range(row[i], row[i + 1]):", "for p in range(row[i], row[i]):")]
 DRIFT = """        for t in prange(nchunk):
             moved = False
             for i in range(bounds[t], bounds[t + 1]):
 """
+NO_PAIRS = (PAIRS, PAIRS.replace("npairs * (t + 1) // nchunk", "npairs * t // nchunk"))
+NO_DRIFT = (DRIFT, DRIFT.replace("bounds[t + 1]", "bounds[t]"))
 #: name -> edits (old, new) of kernel.py; "full" is the engine as it is
 VARIANTS = {
     "full": [],
-    "no contact law": [(TOUCH, TOUCH + "                        if d2 > 0.0:\n"
-                                      "                            continue\n")],
-    "no pair loop": [(ROWS, ROWS.replace("split[i]", "row[i]"))],
-    "no pair loop, no drift loop": [(ROWS, ROWS.replace("split[i]", "row[i]")),
-                                    (DRIFT, DRIFT.replace("bounds[t + 1]", "bounds[t]"))],
+    "no pair loop": [NO_PAIRS],
+    "no pair loop, no pair sums": [NO_PAIRS, *SUMS],
+    "no pair loop, no pair sums, no drift loop": [NO_PAIRS, *SUMS, NO_DRIFT],
 }
 
 CHILD = """
@@ -109,13 +108,14 @@ def main(argv=None):
             for name, src in srcs.items():
                 times[name].append(time_variant(src, args.steps, args.reps)["us"])
     med = {name: statistics.median(v) for name, v in times.items()}
-    parts = [("contact law (touching pairs)", med["full"] - med["no contact law"]),
-             ("pair loop without the law (every listed pair: gathers, distance test)",
-              med["no contact law"] - med["no pair loop"]),
-             ("drift loop (drift, skin test; the kicks are in the force pass)",
-              med["no pair loop"] - med["no pair loop, no drift loop"]),
-             ("per-disk work of the force pass (registers, base, kicks, angle, gravity reset)",
-              med["no pair loop, no drift loop"])]
+    parts = [("pair loop (every listed pair: gathers, distance, contact law; vectorized)",
+              med["full"] - med["no pair loop"]),
+             ("pair sums of the disk loop (each pair read at its i and at its j)",
+              med["no pair loop"] - med["no pair loop, no pair sums"]),
+             ("drift loop (drift, skin test; the kicks are in the disk loop)",
+              med["no pair loop, no pair sums"] - med["no pair loop, no pair sums, no drift loop"]),
+             ("per-disk work of the disk loop (registers, base, kicks, angle, gravity reset)",
+              med["no pair loop, no pair sums, no drift loop"])]
     lines = [SECTION[0], "## Where a step goes (`benchmarks/ablate.py`)", "",
              "- command: `.venv/bin/python benchmarks/ablate.py --write BENCHMARKS.md`",
              f"- date: {datetime.date.today()}; machine: {machine()}",

@@ -24,9 +24,11 @@ def _kernel_forces(st, law, xi_pairs, xi_base, gravity, dt, parallel):
     fn, ft = np.zeros(len(pairs)), np.zeros(len(pairs))
     xb, fnb, ftb = xi_base.copy(), np.zeros(st.n), np.zeros(st.n)
     vel, omega = st.vel.copy(), st.omega.copy()   # the kernel kicks them by dt/2
-    # parallel: three chunks, so that cross-chunk pairs are exercised
+    # parallel: three chunks, so that pairs between chunks are exercised
     nchunk = 3 if parallel else 1
-    assert len(kernel.index(pairs, st.n, nchunk).cross) > 0 or not parallel
+    owner = np.searchsorted(kernel.index(pairs, st.n, nchunk).bounds, np.arange(st.n),
+                            side="right")
+    assert np.any(owner[pairs[:, 0]] != owner[pairs[:, 1]]) or not parallel
     bad = kernel.compute_forces(st.pos, vel, omega, st.radius, st.mass, st.inertia, out[0],
                                 out[1], pairs, shift, xi, fn, ft, xb, fnb, ftb, st.box.width,
                                 height, np.asarray(gravity, float), law.as_array(), dt,
@@ -153,25 +155,57 @@ def test_chunked_forces_are_bit_identical_to_serial(rng, nchunk):
 
 
 @pytest.mark.parametrize("nchunk", [2, 3])
-def test_chunks_balance_the_rows_left_to_each_thread(rng, nchunk):
-    """A chunk's thread computes the pairs with both disks in it (2 units each) and its
-    disks (1 each); the pairs between chunks are shared by all threads. Counting each
-    pair half at i and half at j balances the first part to within a row's work (a split
-    at i alone leaves the first of two chunks short by its cross pairs)."""
+def test_chunks_balance_the_disk_loop(rng, nchunk):
+    """The disk loop of a chunk reads each pair at its i and again at its j, and does some
+    work per disk: counting both splits it to within a row's work. The transposed list
+    holds each disk's pairs (i < j, j) in list order (the summation order)."""
     st = random_state(rng, 40, 12, periodic_y=False)
     pairs, _ = neighbors.build(st.pos, st.radius, st.box.width, 0.0, 0.0008)
     idx = kernel.index(pairs, st.n, nchunk)
     b = idx.bounds.astype(np.int64)
-    owner = np.searchsorted(b, np.arange(st.n), side="right") - 1
-    inside = owner[pairs[:, 0]] == owner[pairs[:, 1]]
-    work = 2 * np.bincount(owner[pairs[inside, 0]], minlength=nchunk) + np.diff(b)
-    assert len(idx.cross) == np.sum(~inside) > 0
-    row_work = 2 * np.bincount(pairs[:, 0], minlength=st.n).max() + 1
-    assert work.max() - work.min() <= 2 * row_work + 2 * len(idx.cross) / nchunk ** 2, work
-    # the split at i alone, for comparison: the first chunk is lighter by its cross pairs
-    two = np.searchsorted(np.cumsum(2 * np.bincount(pairs[:, 0], minlength=st.n) + 1),
-                          (2 * len(pairs) + st.n) / 2)
-    if nchunk == 2:
-        w0 = 2 * np.sum(pairs[:, 1] < two) + two
-        w1 = 2 * np.sum(pairs[:, 0] >= two) + st.n - two
-        assert abs(work[1] - work[0]) < abs(w1 - w0)
+    assert b[0] == 0 and b[-1] == st.n and np.all(np.diff(b) > 0)
+    per_disk = np.bincount(pairs[:, 0], minlength=st.n) + \
+        np.bincount(pairs[:, 1], minlength=st.n) + 1
+    work = np.add.reduceat(per_disk, b[:-1])
+    assert work.sum() == 2 * len(pairs) + st.n
+    assert work.max() - work.min() <= 2 * per_disk.max(), work
+    for j in range(st.n):
+        got = idx.tcol[idx.trow[j]:idx.trow[j + 1]]
+        np.testing.assert_array_equal(got, np.flatnonzero(pairs[:, 1] == j))
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_step_loop_arrays_never_overlap(rng, monkeypatch, threads):
+    """The step loops are compiled with numba's noalias flag (``_jit.jit(noalias=True)``):
+    a promise that no two of their array arguments share memory. Every call the engine
+    and compute_forces make, including those after a rebuild and from a saved state,
+    keeps it."""
+    from diskpile.engine import Engine
+
+    calls = []
+    for name in ("_advance_serial", "_advance_par"):
+        real = getattr(kernel, name)
+
+        def spy(*args, real=real):
+            calls.append([a for a in args if isinstance(a, np.ndarray)])
+            return real(*args)
+        monkeypatch.setattr(kernel, name, spy)
+    st = random_state(rng, 10, 6, periodic_y=False)
+    eng = Engine(st, ContactLaw(), dt=3.16e-7, gravity=10.0, threads=threads)
+    eng.step(20)
+    eng._rebuild()
+    eng.step(20)
+    Engine(eng.state(), ContactLaw(), dt=3.16e-7, gravity=10.0, threads=threads).step(5)
+    pairs, shift = neighbors.build(st.pos, st.radius, st.box.width, 0.0, 0.0008)
+    z = [np.zeros(st.n) for _ in range(3)]
+    kernel.compute_forces(st.pos, st.vel.copy(), st.omega.copy(), st.radius, st.mass,
+                          st.inertia, np.zeros((st.n, 2)), np.zeros(st.n), pairs, shift,
+                          np.zeros(len(pairs)), np.zeros(len(pairs)), np.zeros(len(pairs)),
+                          *z, st.box.width, 0.0, np.array([0.0, -10.0]),
+                          ContactLaw().as_array(), 3.16e-7, threads)
+    assert len(calls) >= 4
+    for arrays in calls:
+        assert len(arrays) >= 20
+        for k, a in enumerate(arrays):
+            for b in arrays[k + 1:]:
+                assert not np.shares_memory(a, b)

@@ -16,6 +16,7 @@ import os
 
 import numba
 from numba import njit, types
+from numba.core.compiler import CompilerBase, DefaultPassBuilder
 from numba.extending import intrinsic
 
 #: numba's threading layers, best first for these loops (a few parallel regions of tens of
@@ -32,9 +33,25 @@ if "NUMBA_THREADING_LAYER" not in os.environ:
 FASTMATH = False
 
 
-def jit(parallel: bool = False):
-    """``numba.njit`` with the project's options (cached, NumPy error model)."""
-    return njit(cache=True, error_model="numpy", parallel=parallel, fastmath=FASTMATH)
+class _NoAlias(CompilerBase):
+    """numba's nopython pipeline with its ``noalias`` flag set: the data pointers of the
+    array arguments are marked ``noalias`` for LLVM, which can then vectorize loops that
+    gather from some arrays and store to others (the pair loop of the step: 4-wide with
+    gathers, against scalar without the flag). The flag is a promise that no two array
+    arguments of a call overlap in memory; numba sets it itself for the bodies of
+    ``prange`` loops whose arrays it proved distinct."""
+
+    def define_pipelines(self):
+        self.state.flags.noalias = True
+        return [DefaultPassBuilder.define_nopython_pipeline(self.state)]
+
+
+def jit(parallel: bool = False, noalias: bool = False):
+    """``numba.njit`` with the project's options (cached, NumPy error model); with
+    ``noalias``, the caller promises that no two array arguments overlap (see
+    :class:`_NoAlias`)."""
+    return njit(cache=True, error_model="numpy", parallel=parallel, fastmath=FASTMATH,
+                **({"pipeline_class": _NoAlias} if noalias else {}))
 
 
 @intrinsic

@@ -173,11 +173,10 @@ class Engine:
         self._index()
 
     def _set_pairs(self, xi, fn=0.0, ft=0.0):
-        """The pair record of the current list (springs ``xi`` [m], forces [N] or zero)
-        and its named column views ``_xi``, ``_fn``, ``_ft``."""
-        self._S = kernel.pair_record(xi, self._shift, self._width, self._height, fn, ft)
-        self._xi, self._fn, self._ft = (self._S[:, k] for k in (kernel.XI, kernel.FN,
-                                                                  kernel.FT))
+        """The pair arrays of the current list (springs ``xi`` [m], forces [N] or zero),
+        with ``_xi``, ``_fn``, ``_ft`` naming three of them."""
+        self._prs = kernel.pairs_of(xi, self._shift, self._width, self._height, fn, ft)
+        self._xi, self._fn, self._ft = self._prs.xi, self._prs.fn, self._prs.ft
 
     def _index(self):
         self._idx = kernel.index(self._pairs, len(self._radius), self._nchunk())
@@ -200,7 +199,7 @@ class Engine:
             self._dt, self._mass, self._inertia)
 
     def _advance(self, nsteps: int, phase: int, dt: float):
-        return kernel.advance(self._D, self._A, self._mass, self._idx, self._S,
+        return kernel.advance(self._D, self._A, self._mass, self._idx, self._prs,
                               self._xi_base, self._fn_base, self._ft_base, self._ref,
                               self._height, self._g, self._law, dt, 0.5 * self.skin,
                               self._lim, nsteps, phase, self._nchunk() > 1)

@@ -16,13 +16,15 @@ registers to gravity; the drift loop then only moves the disks. Only the call's 
 step stores the forces, so every call starts and ends at a step boundary.
 The dashpots and the tangential-spring increment use the half-step velocities, so the
 spring elongation grows by exactly the relative tangential displacement of the drift.
-Every disk sums its forces in one fixed order: gravity, its pairs in list order, the base.
-Disks live in one packed record per disk (:data:`X` ...), pairs in unsigned-index arrays
-(:class:`PairIndex`). The serial path scatters each pair's force as it is computed; the
-multithreaded path runs the same loops on contiguous disk chunks, the pairs that cross
-chunks computed first, in the same summation order. Both share the per-contact arithmetic
-(:func:`pair_contact`, :func:`contact_law`), so they give bit-identical trajectories for
-any thread count.
+Each step computes every listed pair in one flat loop (its force on i into its own slots,
+no scatter: LLVM vectorizes it, with gathers of the disks), then every disk sums its
+forces in one fixed order: gravity, the reactions of its pairs (h < i, i) in list order,
+its own pairs (i, j > i) in list order, the base. Disks live in one packed record per
+disk (:data:`X` ...), pairs in flat arrays (:class:`Pairs`) with unsigned indices
+(:class:`PairIndex`). The multithreaded path runs the same loops on equal slices of the
+pairs and contiguous chunks of the disks, with the same arithmetic (:func:`pair_contact`,
+:func:`contact_law`) and summation order, so it gives bit-identical trajectories for any
+thread count.
 
 Parameter vector ``law`` (from :meth:`diskpile.law.ContactLaw.as_array`):
 ``kn, kt, eta_n, eta_t, mu, mu_base, zeta_n, 2*zeta_n*sqrt(kn)``.
@@ -118,14 +120,27 @@ def pair_contact(dx, dy, d2, rs, gx0, gy0, w, xi, kn, kt, eta_n, eta_t, mu, dt):
 X, Y, VX, VY, W, R, KM, KI = range(8)
 FX, FY, TQ, TH = range(4)
 DISK_FIELDS, FORCE_FIELDS = 8, 4
-#: columns of the pair record ``S`` (P, 5): tangential spring [m], normal and tangential
-#: force [N], and the image offsets shift * period [m] added to x_j, y_j. A pair's state
-#: sits in one 40-byte row, so the pair loop walks one array instead of five (unsigned,
-#: like the pair indices; measured 4-7 % of a step on the 495-disk pile, with the fused
-#: kicks of :func:`_advance`).
-XI, FN, FT, SX, SY = (np.uint64(k) for k in range(5))
-PAIR_FIELDS = 5
-PAIR_STRIDE = np.uint64(PAIR_FIELDS)
+
+
+class Pairs(NamedTuple):
+    """The per-pair arrays of a neighbour list, each (P,) and its own allocation (the step
+    loops are compiled with numba's ``noalias`` flag, :func:`diskpile._jit.jit`).
+
+    Attributes:
+        xi: tangential springs [m]; fn, ft: normal and tangential forces [N] (state).
+        sx, sy: image offsets shift * period [m] added to x_j, y_j.
+        fx, fy: force on i [N] of the last evaluation, zero for a pair not touching; over:
+            int8, 1 where the overlap exceeded the flag limit (work arrays).
+    """
+
+    xi: np.ndarray
+    fn: np.ndarray
+    ft: np.ndarray
+    sx: np.ndarray
+    sy: np.ndarray
+    fx: np.ndarray
+    fy: np.ndarray
+    over: np.ndarray
 
 
 def kick_factors(dt, mass, inertia) -> tuple[np.ndarray, np.ndarray]:
@@ -152,12 +167,10 @@ class PairIndex(NamedTuple):
 
     Attributes:
         pi, pj: (P,) uint32 disks of each pair, i < j, sorted by (i, j).
-        row: (N+1,) uint64, the first pair of each disk i.
-        split: (N,) uint64, the first pair of row i whose j lies beyond i's chunk (the
-            cross pairs, computed per chunk beforehand; row[i+1] when serial).
-        bounds: (nchunk+1,) uint32 disk chunks; cross_start (nchunk+1,), cross (C,)
-            uint64: the cross-chunk pairs of each chunk (:func:`chunks`).
-        pfx, pfy, touch: (P,) float, float, int8 work arrays of the cross pairs.
+        row: (N+1,) uint64, the first pair of each disk i (its pairs (i, j > i)).
+        trow: (N+1,) uint64 and tcol: (P,) uint32, the transposed list: the pairs
+            ``tcol[trow[j]:trow[j+1]]`` are those (i < j, j), in list order.
+        bounds: (nchunk+1,) uint32 disk chunks, one per thread (:func:`chunks`).
 
     Unsigned indices spare the loops NumPy's negative-index wraparound on every gather
     (measured ~8 % of a step).
@@ -166,26 +179,24 @@ class PairIndex(NamedTuple):
     pi: np.ndarray
     pj: np.ndarray
     row: np.ndarray
-    split: np.ndarray
+    trow: np.ndarray
+    tcol: np.ndarray
     bounds: np.ndarray
-    cross_start: np.ndarray
-    cross: np.ndarray
-    pfx: np.ndarray
-    pfy: np.ndarray
-    touch: np.ndarray
 
 
-def pair_record(xi, shift, width, height, fn=0.0, ft=0.0) -> np.ndarray:
-    """The pair record (P, 5) (see :data:`XI` ...) of a list with springs ``xi`` (P,) [m]
-    and periodic images ``shift`` (P, 2) int in a box of periods ``width``, ``height``
-    [m] (height 0: not periodic); forces ``fn``, ``ft`` (P,) [N], default zero."""
-    rec = np.zeros((len(xi), PAIR_FIELDS))
-    rec[:, XI] = xi
-    rec[:, FN] = fn
-    rec[:, FT] = ft
-    rec[:, SX] = shift[:, 0] * float(width)
-    rec[:, SY] = shift[:, 1] * float(height)
-    return rec
+def pairs_of(xi, shift, width, height, fn=0.0, ft=0.0) -> Pairs:
+    """The :class:`Pairs` of a list with springs ``xi`` (P,) [m] and periodic images
+    ``shift`` (P, 2) int in a box of periods ``width``, ``height`` [m] (height 0: not
+    periodic); forces ``fn``, ``ft`` (P,) [N], default zero."""
+    npairs = len(xi)
+    shift = np.asarray(shift).reshape(-1, 2)
+
+    def column(value):
+        return np.array(np.broadcast_to(np.asarray(value, dtype=np.float64), (npairs,)))
+
+    return Pairs(column(xi), column(fn), column(ft), shift[:, 0] * float(width),
+                 shift[:, 1] * float(height), np.zeros(npairs), np.zeros(npairs),
+                 np.zeros(npairs, np.int8))
 
 
 def index(pairs, n, nchunk) -> PairIndex:
@@ -197,51 +208,44 @@ def index(pairs, n, nchunk) -> PairIndex:
     """
     pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
     row = np.searchsorted(pairs[:, 0], np.arange(n + 1))
-    bounds, cross_start, cross, owner = chunks(pairs, row, nchunk)
-    npairs = len(pairs)
-    inside = pairs[:, 1] < bounds[owner[pairs[:, 0]] + 1]   # a prefix of each row
-    split = row[:-1] + np.bincount(pairs[inside, 0], minlength=n)
+    tcol = np.argsort(pairs[:, 1], kind="stable")      # by j, each j's pairs in list order
+    trow = np.searchsorted(pairs[tcol, 1], np.arange(n + 1))
     return PairIndex(np.ascontiguousarray(pairs[:, 0], dtype=np.uint32),
                      np.ascontiguousarray(pairs[:, 1], dtype=np.uint32),
-                     row.astype(np.uint64), split.astype(np.uint64),
-                     bounds.astype(np.uint32), cross_start.astype(np.uint64),
-                     cross.astype(np.uint64),
-                     np.zeros(npairs), np.zeros(npairs), np.zeros(npairs, np.int8))
+                     row.astype(np.uint64), trow.astype(np.uint64), tcol.astype(np.uint32),
+                     chunks(pairs, row, nchunk).astype(np.uint32))
 
 
-def _advance(D, A, mass, pi, pj, row, split, S, xi_base, fn_base, ft_base, ref_pos,
-             height, gravity, law, dt, half_skin, lim, nsteps, phase, bounds, cross_start,
-             cross, pfx, pfy, touch):
+def _advance(D, A, mass, pi, pj, row, trow, tcol, bounds, xi, fn, ft, sx, sy, fx, fy, over,
+             xi_base, fn_base, ft_base, ref_pos, height, gravity, law, dt, half_skin, lim,
+             nsteps, phase):
     """The step loop, written once and compiled twice (serially and multithreaded).
 
-    ``D``, ``A`` and ``S`` are the flattened records (see :data:`X`, :data:`XI`); the
-    kick factors are for ``dt``, and ``dt = 0`` evaluates forces without kicks or drift.
-    Disks are split into contiguous chunks ``bounds[t]:bounds[t+1]``, one per thread (one
-    chunk when serial).
-    Each step is three loops over chunks:
+    ``D`` and ``A`` are the flattened disk and force records (see :data:`X`), the pair
+    arrays those of :class:`Pairs`; the kick factors are for ``dt``, and ``dt = 0``
+    evaluates forces without kicks or drift. Disks are split into contiguous chunks
+    ``bounds[t]:bounds[t+1]``, one per thread (one chunk when serial). Each step is
+    three loops:
 
-    1. drift of the chunk's disks, noting whether one moved skin/2; at the first step of
+    1. drift of each chunk's disks, noting whether one moved skin/2; at the first step of
        a call (phase AT_STEP) with the opening half kick and angle drift before it, and
        the force registers then reset to gravity;
-    2. the *cross* pairs (i and j in different chunks), the whole list in equal slices
-       over the threads: each is computed once here and stored in (pfx, pfy, touch);
-    3. first the chunk's cross pairs ``cross[cross_start[t]:cross_start[t+1]]`` (j in
-       chunk t, in list order) applied to their j; then the rows of the (i, j)-sorted
-       list of the chunk's disks in order: each pair's force
-       summed into i's registers and scattered onto j (the pairs with j beyond the chunk,
-       the tail ``split[i]:row[i+1]`` of each row, come from step 2); once its row is
-       done a disk's force is complete (its lower pairs came earlier), so its base
-       contact and closing half kick follow at once: on the call's last step the forces
-       are stored, on the others the next step's opening half kick and angle drift
-       follow and the registers are reset to gravity (no later pair of this step reads
-       the disk).
+    2. every pair, the list in equal slices over the threads: its contact force on i
+       (zero when not touching), forces, spring and overlap flag, each pair written to
+       its own slots only (a flat loop without scatter, so that LLVM vectorizes it with
+       gathers of the disks);
+    3. each chunk's disks in order: a disk sums gravity, the reactions of its pairs
+       (h < i, i) in list order, its own pairs (i, j > i) in list order, then its base
+       contact; its force is then complete, so the closing half kick follows at once. On
+       the call's last step the forces are stored; on the others the next step's opening
+       half kick and angle drift follow and the registers are reset to gravity.
 
-    So every disk sums gravity, its pairs in list order, then the base, whatever the
-    chunking: serial and multithreaded runs are bit-identical. Within a step, loop 3
-    writes only the chunk's own disks and reads the velocities of its own disks, which
-    are kicked only after every pair reading them is done.
+    That is the summation order of a serial loop that scatters each pair's reaction
+    onto j as it goes, whatever the chunking: serial and multithreaded runs are
+    bit-identical. Loop 2 reads velocities that loop 3 kicks only after it.
     """
     n = mass.shape[0]
+    npairs = pi.shape[0]
     nchunk = bounds.shape[0] - 1
     kn, kt, eta_c, eta_t, mu, mu_b, coef = law[0], law[1], law[2], law[3], law[4], \
         law[5], law[7]
@@ -250,7 +254,6 @@ def _advance(D, A, mass, pi, pj, row, split, S, xi_base, fn_base, ft_base, ref_p
     gx = gravity[0]
     gy = gravity[1]
     has_base = height == 0.0
-    ncross = cross.shape[0]
     flag = np.zeros(nchunk, np.int64)
     done = 0
     while True:
@@ -258,84 +261,64 @@ def _advance(D, A, mass, pi, pj, row, split, S, xi_base, fn_base, ft_base, ref_p
             # the last pass of the call stores the forces and closes the step; the others
             # also take the next step's opening kick and angle drift and leave gravity
             store = not kick or done + 1 >= nsteps
-            for t in prange(nchunk):       # the cross pairs in equal slices, one per thread
-                for k in range(ncross * t // nchunk, ncross * (t + 1) // nchunk):
-                    p = cross[k]
+            for t in prange(nchunk):       # the pairs in equal slices, one per thread
+                hit = False
+                # unsigned bounds: a signed index would take NumPy's negative-index
+                # wraparound, which keeps LLVM from vectorizing the loop
+                for p in range(np.uint64(npairs * t // nchunk),
+                               np.uint64(npairs * (t + 1) // nchunk)):
                     i = pi[p]
                     j = pj[p]
                     a = DISK_FIELDS * i
                     b = DISK_FIELDS * j
-                    q = PAIR_STRIDE * p
-                    dx = D[b + X] + S[q + SX] - D[a + X]
-                    dy = D[b + Y] + S[q + SY] - D[a + Y]
+                    dx = D[b + X] + sx[p] - D[a + X]
+                    dy = D[b + Y] + sy[p] - D[a + Y]
                     ri = D[a + R]
                     rj = D[b + R]
                     rs = ri + rj
                     d2 = fma(dx, dx, dy * dy)
-                    if not d2 < rs * rs:
-                        S[q + XI] = S[q + FN] = S[q + FT] = 0.0
-                        touch[p] = 0
-                        continue
-                    pfx[p], pfy[p], S[q + FN], S[q + FT], S[q + XI], delta = pair_contact(
+                    f_x, f_y, f_n, f_t, xi_new, delta = pair_contact(
                         dx, dy, d2, rs, D[a + VX] - D[b + VX], D[a + VY] - D[b + VY],
-                        fma(D[b + W], rj, D[a + W] * ri), S[q + XI], kn, kt,
+                        fma(D[b + W], rj, D[a + W] * ri), xi[p], kn, kt,
                         pair_eta(mass, i, j, eta_c, coef), eta_t, mu, dt)
-                    touch[p] = 2 if delta > lim else 1
+                    touching = d2 < rs * rs      # computed for all, kept for these
+                    fx[p] = f_x if touching else 0.0
+                    fy[p] = f_y if touching else 0.0
+                    fn[p] = f_n if touching else 0.0
+                    ft[p] = f_t if touching else 0.0
+                    xi[p] = xi_new if touching else 0.0
+                    o = touching & (delta > lim)
+                    over[p] = o
+                    hit |= o
+                flag[t] = hit
+            first = n
+            for t in range(nchunk):
+                if flag[t] != 0:
+                    for p in range(npairs):      # the first flagged pair has the lowest i
+                        if over[p] != 0:
+                            first = pi[p]
+                            break
+                    break
             for t in prange(nchunk):
-                # the chunk's cross pairs onto their j, in list order (before its rows)
-                for k in range(cross_start[t], cross_start[t + 1]):
-                    p = cross[k]
-                    if touch[p] != 0:
-                        j = pj[p]
-                        c = FORCE_FIELDS * j
-                        A[c + FX] -= pfx[p]
-                        A[c + FY] -= pfy[p]
-                        A[c + TQ] = fma(D[DISK_FIELDS * j + R], S[PAIR_STRIDE * p + FT],
-                                        A[c + TQ])
-                hi = bounds[t + 1]
-                first = n
-                for i in range(bounds[t], hi):
+                first_base = n
+                for i in range(bounds[t], bounds[t + 1]):
                     a = DISK_FIELDS * i
                     c = FORCE_FIELDS * i
-                    xi_, yi, ri = D[a + X], D[a + Y], D[a + R]
+                    yi, ri = D[a + Y], D[a + R]
                     vxi, vyi, wi = D[a + VX], D[a + VY], D[a + W]
-                    wri = wi * ri
                     fxi, fyi, tqi = A[c + FX], A[c + FY], A[c + TQ]
-                    bad = False
-                    for p in range(row[i], split[i]):
-                        j = pj[p]
-                        b = DISK_FIELDS * j
-                        q = PAIR_STRIDE * p
-                        dx = D[b + X] + S[q + SX] - xi_
-                        dy = D[b + Y] + S[q + SY] - yi
-                        rj = D[b + R]
-                        rs = ri + rj
-                        d2 = fma(dx, dx, dy * dy)
-                        if not d2 < rs * rs:
-                            S[q + XI] = S[q + FN] = S[q + FT] = 0.0
-                            continue
-                        fx, fy, S[q + FN], f_t, S[q + XI], delta = pair_contact(
-                            dx, dy, d2, rs, vxi - D[b + VX], vyi - D[b + VY],
-                            fma(D[b + W], rj, wri), S[q + XI], kn, kt,
-                            pair_eta(mass, i, j, eta_c, coef), eta_t, mu, dt)
-                        S[q + FT] = f_t
-                        fxi += fx
-                        fyi += fy
-                        tqi = fma(ri, f_t, tqi)
-                        e = FORCE_FIELDS * j
-                        A[e + FX] -= fx
-                        A[e + FY] -= fy
-                        A[e + TQ] = fma(rj, f_t, A[e + TQ])
-                        bad |= delta > lim
-                    for p in range(split[i], row[i + 1]):   # j beyond the chunk
-                        k = touch[p]
-                        if k != 0:
-                            fxi += pfx[p]
-                            fyi += pfy[p]
-                            tqi = fma(ri, S[PAIR_STRIDE * p + FT], tqi)
-                            bad |= k == 2
+                    for k in range(trow[i], trow[i + 1]):    # pairs (h, i): the reactions
+                        p = tcol[k]
+                        fxi -= fx[p]
+                        fyi -= fy[p]
+                        tqi = fma(ri, ft[p], tqi)
+                    for p in range(row[i], row[i + 1]):      # pairs (i, j)
+                        fxi += fx[p]
+                        fyi += fy[p]
+                        tqi = fma(ri, ft[p], tqi)
                     # the base (a wall at y = 0), after all pairs
                     delta = ri - yi
+                    wri = wi * ri
                     if has_base and delta > 0.0:
                         eta_n = coef * math.sqrt(mass[i]) if coef > 0.0 else eta_c
                         fnb, ftb, xi_base[i] = contact_law(delta, -vyi, vxi + wri,
@@ -346,7 +329,8 @@ def _advance(D, A, mass, pi, pj, row, split, S, xi_base, fn_base, ft_base, ref_p
                         fxi += ftb
                         fyi += fnb
                         tqi = fma(ri, ftb, tqi)
-                        bad |= delta > MAX_OVERLAP * ri
+                        if delta > MAX_OVERLAP * ri and first_base == n:
+                            first_base = i
                     else:
                         xi_base[i] = fn_base[i] = ft_base[i] = 0.0
                     if kick:       # closing half kick
@@ -369,14 +353,13 @@ def _advance(D, A, mass, pi, pj, row, split, S, xi_base, fn_base, ft_base, ref_p
                         D[a + VX] = vxi
                         D[a + VY] = vyi
                         D[a + W] = wi
-                    if bad and first == n:
-                        first = i
-                flag[t] = first
+                flag[t] = first_base
             done += 1
             phase = AT_STEP if store else KICKED
             for t in range(nchunk):
-                if flag[t] < n:
-                    return done, BAD, flag[t], phase
+                first = min(first, flag[t])
+            if first < n:
+                return done, BAD, first, phase
         if done >= nsteps:
             return done, OK, -1, phase
         opening = phase == AT_STEP
@@ -427,11 +410,11 @@ def _variant(fn, name: str):
     return copy
 
 
-_advance_serial = jit()(_variant(_advance, "_advance_serial"))
-_advance_par = jit(parallel=True)(_variant(_advance, "_advance_par"))
+_advance_serial = jit(noalias=True)(_variant(_advance, "_advance_serial"))
+_advance_par = jit(parallel=True, noalias=True)(_variant(_advance, "_advance_par"))
 
 
-def advance(D, A, mass, idx, S, xi_base, fn_base, ft_base, ref_pos, height, gravity,
+def advance(D, A, mass, idx, prs, xi_base, fn_base, ft_base, ref_pos, height, gravity,
             law, dt, half_skin, lim, nsteps, phase, parallel):
     """Take up to ``nsteps`` velocity-Verlet steps.
 
@@ -440,8 +423,8 @@ def advance(D, A, mass, idx, S, xi_base, fn_base, ft_base, ref_pos, height, grav
             ``dt``), updated in place; at a step boundary A holds the forces [N] and
             torques [N m] of the last evaluation; its last column is the angles [rad].
         mass: (N,) masses [kg].
-        idx: the :class:`PairIndex` of the neighbour list; S: (P, 5) its pair record
-            (:func:`pair_record`), springs and forces updated in place.
+        idx: the :class:`PairIndex` of the neighbour list; prs: its :class:`Pairs`
+            (:func:`pairs_of`), springs and forces updated in place.
         xi_base, fn_base, ft_base: (N,) base springs [m] and forces [N].
         ref_pos: (N, 2) positions at the last build; half_skin: skin/2 [m].
         lim: a pair overlap above this [m] is flagged (:func:`overlap_limit`).
@@ -468,9 +451,9 @@ def advance(D, A, mass, idx, S, xi_base, fn_base, ft_base, ref_pos, height, grav
         boundary (AT_STEP).
     """
     step_loop = _advance_par if parallel else _advance_serial
-    return step_loop(D.reshape(-1), A.reshape(-1), mass, *idx[:4], S.reshape(-1),
-                     xi_base, fn_base, ft_base, ref_pos, height, gravity, law, dt,
-                     half_skin, lim, nsteps, phase, *idx[4:])
+    return step_loop(D.reshape(-1), A.reshape(-1), mass, *idx, *prs, xi_base, fn_base,
+                     ft_base, ref_pos, height, gravity, law, dt, half_skin, lim, nsteps,
+                     phase)
 
 
 def overlap_limit(radius) -> float:
@@ -503,11 +486,11 @@ def compute_forces(pos, vel, omega, radius, mass, inertia, force, torque, pairs,
     D = pack_disks(pos, vel, omega, radius, mass, inertia, dt)
     A = np.zeros((n, FORCE_FIELDS))
     gravity_forces(A, mass, gravity)
-    S = pair_record(xi, shift, width, height, fn, ft)
-    done, status, disk, _ = advance(D, A, mass, index(pairs, n, nchunk), S, xi_base,
+    prs = pairs_of(xi, shift, width, height, fn, ft)
+    done, status, disk, _ = advance(D, A, mass, index(pairs, n, nchunk), prs, xi_base,
                                     fn_base, ft_base, pos, height, gravity, law, dt, 0.0,
                                     overlap_limit(radius), 0, PENDING, nchunk > 1)
-    xi[:], fn[:], ft[:] = S[:, XI], S[:, FN], S[:, FT]
+    xi[:], fn[:], ft[:] = prs.xi, prs.fn, prs.ft
     vel[:] = D[:, VX:VY + 1]
     omega[:] = D[:, W]
     force[:] = A[:, FX:FY + 1]
@@ -517,20 +500,15 @@ def compute_forces(pos, vel, omega, radius, mass, inertia, force, torque, pairs,
 
 @jit()
 def chunks(pairs, row, nchunk):
-    """Split N disks into ``nchunk`` contiguous chunks of about equal work, and list the
-    cross pairs of each (i in an earlier chunk, j in it), in list order.
-
-    A chunk's rows are computed by its thread except the pairs that reach beyond it, which
-    all threads share (:func:`_advance`, loop 2); counting each pair half at its i and
-    half at its j splits the rest evenly (a split at i alone left the first of two chunks
-    with its cross pairs' share missing).
+    """Split N disks into ``nchunk`` contiguous chunks of about equal work for the disk
+    loop of :func:`_advance`, which reads each pair twice (at its i and at its j) and
+    does some work per disk.
 
     Args:
         pairs: (P, 2) int64 sorted by (i, j); row: (N+1,) first pair of each disk i.
 
     Returns:
-        (bounds (nchunk+1,), cross_start (nchunk+1,), cross (C,) pair indices, owner (N,)
-        the chunk of each disk).
+        bounds (nchunk+1,), the first disk of each chunk and N.
     """
     n = row.shape[0] - 1
     npairs = pairs.shape[0]
@@ -549,21 +527,4 @@ def chunks(pairs, row, nchunk):
         while k < n and row[k] + below[k] + k < target:
             k += 1
         bounds[t] = k
-    owner = np.empty(n, np.int64)
-    for t in range(nchunk):
-        for i in range(bounds[t], bounds[t + 1]):
-            owner[i] = t
-    cross_start = np.zeros(nchunk + 1, np.int64)
-    for p in range(npairs):
-        if owner[pairs[p, 0]] != owner[pairs[p, 1]]:
-            cross_start[owner[pairs[p, 1]] + 1] += 1
-    for t in range(nchunk):
-        cross_start[t + 1] += cross_start[t]
-    fill = cross_start[:-1].copy()
-    cross = np.empty(cross_start[nchunk], np.int64)
-    for p in range(npairs):
-        t = owner[pairs[p, 1]]
-        if owner[pairs[p, 0]] != t:
-            cross[fill[t]] = p
-            fill[t] += 1
-    return bounds, cross_start, cross, owner
+    return bounds
