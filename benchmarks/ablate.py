@@ -32,24 +32,22 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 SECTION = ("<!-- bench:ablate:start -->", "<!-- bench:ablate:end -->")
 
-#: the pair loop's slice, the disk loop's two pair sums and the drift loop's disk range
+#: the pair loop's slice, the disk loop's two pair sums and its drift
 PAIRS = """                for p in range(np.uint64(npairs * t // nchunk),
                                np.uint64(npairs * (t + 1) // nchunk)):
 """
 SUMS = [("for k in range(trow[i], trow[i + 1]):", "for k in range(trow[i], trow[i]):"),
         ("for p in range(row[i], row[i + 1]):", "for p in range(row[i], row[i]):")]
-DRIFT = """        for t in prange(nchunk):
-            moved = False
-            for i in range(bounds[t], bounds[t + 1]):
+DRIFT = """                if not close:  # and the drift
 """
 NO_PAIRS = (PAIRS, PAIRS.replace("npairs * (t + 1) // nchunk", "npairs * t // nchunk"))
-NO_DRIFT = (DRIFT, DRIFT.replace("bounds[t + 1]", "bounds[t]"))
+NO_DRIFT = (DRIFT, DRIFT.replace("not close", "False"))
 #: name -> edits (old, new) of kernel.py; "full" is the engine as it is
 VARIANTS = {
     "full": [],
     "no pair loop": [NO_PAIRS],
     "no pair loop, no pair sums": [NO_PAIRS, *SUMS],
-    "no pair loop, no pair sums, no drift loop": [NO_PAIRS, *SUMS, NO_DRIFT],
+    "no pair loop, no pair sums, no drift": [NO_PAIRS, *SUMS, NO_DRIFT],
 }
 
 CHILD = """
@@ -112,10 +110,10 @@ def main(argv=None):
               med["full"] - med["no pair loop"]),
              ("pair sums of the disk loop (each pair read at its i and at its j)",
               med["no pair loop"] - med["no pair loop, no pair sums"]),
-             ("drift loop (drift, skin test; the kicks are in the disk loop)",
-              med["no pair loop, no pair sums"] - med["no pair loop, no pair sums, no drift loop"]),
-             ("per-disk work of the disk loop (registers, base, kicks, angle, gravity reset)",
-              med["no pair loop, no pair sums, no drift loop"])]
+             ("drift (position, skin test) in the disk loop",
+              med["no pair loop, no pair sums"] - med["no pair loop, no pair sums, no drift"]),
+             ("the rest of the disk loop (registers, base, kicks, angle, gravity reset)",
+              med["no pair loop, no pair sums, no drift"])]
     lines = [SECTION[0], "## Where a step goes (`benchmarks/ablate.py`)", "",
              "- command: `.venv/bin/python benchmarks/ablate.py --write BENCHMARKS.md`",
              f"- date: {datetime.date.today()}; machine: {machine()}",

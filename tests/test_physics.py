@@ -244,8 +244,8 @@ def test_overlap_limit_is_per_pair(overlap, fails):
     """The step loops flag any overlap above 5 % of the smallest radius in the pile; the
     engine then applies the exact rule (5 % of the pair's smaller radius): two large disks
     pressed 4.85 % of R8 together (above 5 % of R76) go on, 5.05 % stops. A near miss
-    flagged inside a call (after the fused kick of a step that is not the call's last)
-    goes on exactly as a run of one-step calls, which only stop at step boundaries."""
+    flagged inside a call (a step that is not the call's last) closes its step at a
+    boundary, so the run goes on exactly as a run of one-step calls."""
     d = 2 * R8 * (1 - overlap / 2)
     st = disks(Box(0.1), [[0.03, 0.05], [0.03 + d, 0.05], [0.08, 0.02]], [R8, R8, R76],
                AREAL)

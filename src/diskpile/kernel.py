@@ -9,11 +9,12 @@ Run loop of :func:`advance`::
         F += sum of contact forces ; tau += sum of r * ft            # forces at x(t+dt)
         v += dt/2 * F/m ; omega += dt/2 * tau/I          # half kick (fused with the base)
 
-Inside one call the closing half kick of a step and the opening half kick of the next
-are taken together, disk by disk, in the force loop (two roundings, as two separate
-kicks would round them), which also advances the angle and resets the disk's force
-registers to gravity; the drift loop then only moves the disks. Only the call's last
-step stores the forces, so every call starts and ends at a step boundary.
+Inside one call the closing half kick of a step, the opening half kick of the next (two
+roundings, as two separate kicks would round them), its angle and position drift and the
+skin test are taken together, disk by disk, in the disk loop, which also resets the
+disk's force registers to gravity; only a call's first step has a loop of its own for
+them. The call's last step, and a flagged one, store the forces, so every call starts
+and ends at a step boundary.
 The dashpots and the tangential-spring increment use the half-step velocities, so the
 spring elongation grows by exactly the relative tangential displacement of the drift.
 Each step computes every listed pair in one flat loop (its force on i into its own slots,
@@ -44,7 +45,7 @@ from ._jit import fma, jit
 #: status codes returned by the step loops
 OK, REBUILD, BAD = 0, 1, 2
 #: where a step loop leaves the state (see :func:`advance`)
-AT_STEP, PENDING, KICKED = 0, 1, 2
+AT_STEP, PENDING = 0, 1
 #: an overlap above this fraction of the smaller radius stops the run
 MAX_OVERLAP = 0.05
 
@@ -110,6 +111,26 @@ def pair_contact(dx, dy, d2, rs, gx0, gy0, w, xi, kn, kt, eta_n, eta_t, mu, dt):
                                  fma(gy0, nx, fma(-gx0, ny, w)), xi, eta_n, kn, kt, eta_t,
                                  mu, dt)
     return -fma(fn, nx, ft * ny), fma(ft, nx, -fn * ny), fn, ft, xi_new, rs - d
+
+
+@jit()
+def drift(x, y, vx, vy, rx, ry, dt, h2):
+    """One disk's drift, scalars only.
+
+    Args:
+        x, y: position [m]; vx, vy: velocity [m/s]; rx, ry: position at the last build
+            of the neighbour list [m]; dt: time step [s]; h2: (skin/2)^2 [m^2].
+
+    Returns:
+        (x + dt vx, y + dt vy, whether that is farther than skin/2 from (rx, ry)); a
+        non-finite position (NaN) is always farther (not <=), so it asks for the rebuild
+        where the engine checks for non-finite values.
+    """
+    x = fma(dt, vx, x)
+    y = fma(dt, vy, y)
+    ex = x - rx
+    ey = y - ry
+    return x, y, not ex * ex + ey * ey <= h2
 
 
 #: columns of the packed disk record ``D`` (N, 8): position, velocity, angular velocity,
@@ -224,32 +245,33 @@ def index(pairs, radius, nchunk) -> PairIndex:
 
 
 def _advance(D, A, mass, pi, pj, row, trow, tcol, bounds, rad_i, rad_j, xi, fn, ft, sx, sy,
-             fx, fy, over, xi_base, fn_base, ft_base, ref_pos, height, gravity, law, dt, half_skin, lim,
-             nsteps, phase):
+             fx, fy, over, xi_base, fn_base, ft_base, ref_pos, height, gravity, law, dt,
+             half_skin, lim, nsteps, phase):
     """The step loop, written once and compiled twice (serially and multithreaded).
 
     ``D`` and ``A`` are the flattened disk and force records (see :data:`X`), the pair
     arrays those of :class:`Pairs`; the kick factors are for ``dt``, and ``dt = 0``
     evaluates forces without kicks or drift. Disks are split into contiguous chunks
-    ``bounds[t]:bounds[t+1]``, one per thread (one chunk when serial). Each step is
-    three loops:
+    ``bounds[t]:bounds[t+1]``, one per thread (one chunk when serial). A call that starts
+    at a step boundary (AT_STEP) first takes the opening half kick, angle drift and drift
+    of every disk, resets the force registers to gravity and tests the skin. Then each
+    step is two loops:
 
-    1. drift of each chunk's disks, noting whether one moved skin/2; at the first step of
-       a call (phase AT_STEP) with the opening half kick and angle drift before it, and
-       the force registers then reset to gravity;
-    2. every pair, the list in equal slices over the threads: its contact force on i
+    1. every pair, the list in equal slices over the threads: its contact force on i
        (zero when not touching), forces, spring and overlap flag, each pair written to
        its own slots only (a flat loop without scatter, so that LLVM vectorizes it with
-       gathers of the disks);
-    3. each chunk's disks in order: a disk sums gravity, the reactions of its pairs
+       gathers of the disks); and each chunk's disks tested for a base overlap;
+    2. each chunk's disks in order: a disk sums gravity, the reactions of its pairs
        (h < i, i) in list order, its own pairs (i, j > i) in list order, then its base
        contact; its force is then complete, so the closing half kick follows at once. On
-       the call's last step the forces are stored; on the others the next step's opening
-       half kick and angle drift follow and the registers are reset to gravity.
+       the call's last step, or a flagged one, the forces are stored and the step ends at
+       a boundary; on the others the next step's opening half kick, angle drift, drift
+       and skin test follow and the registers are reset to gravity (loop 2 reads no other
+       disk, loop 1 of the next step reads the drifted positions).
 
     That is the summation order of a serial loop that scatters each pair's reaction
     onto j as it goes, whatever the chunking: serial and multithreaded runs are
-    bit-identical. Loop 2 reads velocities that loop 3 kicks only after it.
+    bit-identical, and so are a call of n steps and n calls of one step.
     """
     n = mass.shape[0]
     npairs = pi.shape[0]
@@ -263,146 +285,147 @@ def _advance(D, A, mass, pi, pj, row, trow, tcol, bounds, rad_i, rad_j, xi, fn, 
     has_base = height == 0.0
     flag = np.zeros(nchunk, np.int64)
     done = 0
+    if phase == AT_STEP:
+        if nsteps <= 0:
+            return done, OK, -1, phase
+        for t in prange(nchunk):   # the opening half kick, the angle, gravity; the drift
+            moved = False
+            for i in range(bounds[t], bounds[t + 1]):
+                a = DISK_FIELDS * i
+                c = FORCE_FIELDS * i
+                vx = fma(D[a + KM], A[c + FX], D[a + VX])
+                vy = fma(D[a + KM], A[c + FY], D[a + VY])
+                w = fma(D[a + KI], A[c + TQ], D[a + W])
+                D[a + VX] = vx
+                D[a + VY] = vy
+                D[a + W] = w
+                A[c + TH] = fma(dt, w, A[c + TH])
+                A[c + FX] = mass[i] * gx
+                A[c + FY] = mass[i] * gy
+                A[c + TQ] = 0.0
+                D[a + X], D[a + Y], far = drift(D[a + X], D[a + Y], vx, vy, ref_pos[i, 0],
+                                                ref_pos[i, 1], dt, h2)
+                moved |= far
+            flag[t] = moved
+        for t in range(nchunk):
+            if flag[t] != 0:
+                return done, REBUILD, -1, PENDING
     while True:
-        if phase == PENDING:
-            # the last pass of the call stores the forces and closes the step; the others
-            # also take the next step's opening kick and angle drift and leave gravity
-            store = not kick or done + 1 >= nsteps
-            for t in prange(nchunk):       # the pairs in equal slices, one per thread
-                hit = False
-                # unsigned bounds: a signed index would take NumPy's negative-index
-                # wraparound, which keeps LLVM from vectorizing the loop
-                for p in range(np.uint64(npairs * t // nchunk),
-                               np.uint64(npairs * (t + 1) // nchunk)):
-                    i = pi[p]
-                    j = pj[p]
-                    a = DISK_FIELDS * i
-                    b = DISK_FIELDS * j
-                    dx = D[b + X] + sx[p] - D[a + X]
-                    dy = D[b + Y] + sy[p] - D[a + Y]
-                    ri = rad_i[p]
-                    rj = rad_j[p]
-                    rs = ri + rj
-                    d2 = fma(dx, dx, dy * dy)
-                    f_x, f_y, f_n, f_t, xi_new, delta = pair_contact(
-                        dx, dy, d2, rs, D[a + VX] - D[b + VX], D[a + VY] - D[b + VY],
-                        fma(D[b + W], rj, D[a + W] * ri), xi[p], kn, kt,
-                        pair_eta(mass, i, j, eta_c, coef), eta_t, mu, dt)
-                    touching = d2 < rs * rs      # computed for all, kept for these
-                    fx[p] = f_x if touching else 0.0
-                    fy[p] = f_y if touching else 0.0
-                    fn[p] = f_n if touching else 0.0
-                    ft[p] = f_t if touching else 0.0
-                    xi[p] = xi_new if touching else 0.0
-                    o = touching & (delta > lim)
-                    over[p] = o
-                    hit |= o
-                flag[t] = hit
-            first = n
-            for t in range(nchunk):
-                if flag[t] != 0:
-                    for p in range(npairs):      # the first flagged pair has the lowest i
-                        if over[p] != 0:
-                            first = pi[p]
-                            break
-                    break
-            for t in prange(nchunk):
-                first_base = n
+        # the forces of the drifted positions; the last step of the call stores them and
+        # closes the step, the others take the next step's opening kick and drift too
+        store = not kick or done + 1 >= nsteps
+        for t in prange(nchunk):       # the pairs in equal slices, one per thread
+            hit = False
+            # unsigned bounds: a signed index would take NumPy's negative-index
+            # wraparound, which keeps LLVM from vectorizing the loop
+            for p in range(np.uint64(npairs * t // nchunk),
+                           np.uint64(npairs * (t + 1) // nchunk)):
+                i = pi[p]
+                j = pj[p]
+                a = DISK_FIELDS * i
+                b = DISK_FIELDS * j
+                dx = D[b + X] + sx[p] - D[a + X]
+                dy = D[b + Y] + sy[p] - D[a + Y]
+                ri = rad_i[p]
+                rj = rad_j[p]
+                rs = ri + rj
+                d2 = fma(dx, dx, dy * dy)
+                f_x, f_y, f_n, f_t, xi_new, delta = pair_contact(
+                    dx, dy, d2, rs, D[a + VX] - D[b + VX], D[a + VY] - D[b + VY],
+                    fma(D[b + W], rj, D[a + W] * ri), xi[p], kn, kt,
+                    pair_eta(mass, i, j, eta_c, coef), eta_t, mu, dt)
+                touching = d2 < rs * rs      # computed for all, kept for these
+                fx[p] = f_x if touching else 0.0
+                fy[p] = f_y if touching else 0.0
+                fn[p] = f_n if touching else 0.0
+                ft[p] = f_t if touching else 0.0
+                xi[p] = xi_new if touching else 0.0
+                o = touching & (delta > lim)
+                over[p] = o
+                hit |= o
+            if has_base:
                 for i in range(bounds[t], bounds[t + 1]):
                     a = DISK_FIELDS * i
-                    c = FORCE_FIELDS * i
-                    yi, ri = D[a + Y], D[a + R]
-                    vxi, vyi, wi = D[a + VX], D[a + VY], D[a + W]
-                    fxi, fyi, tqi = A[c + FX], A[c + FY], A[c + TQ]
-                    for k in range(trow[i], trow[i + 1]):    # pairs (h, i): the reactions
-                        p = tcol[k]
-                        fxi -= fx[p]
-                        fyi -= fy[p]
-                        tqi = fma(ri, ft[p], tqi)
-                    for p in range(row[i], row[i + 1]):      # pairs (i, j)
-                        fxi += fx[p]
-                        fyi += fy[p]
-                        tqi = fma(ri, ft[p], tqi)
-                    # the base (a wall at y = 0), after all pairs
-                    delta = ri - yi
-                    wri = wi * ri
-                    if has_base and delta > 0.0:
-                        eta_n = coef * math.sqrt(mass[i]) if coef > 0.0 else eta_c
-                        fnb, ftb, xi_base[i] = contact_law(delta, -vyi, vxi + wri,
-                                                           xi_base[i], eta_n, kn, kt, eta_t,
-                                                           mu_b, dt)
-                        fn_base[i] = fnb
-                        ft_base[i] = ftb
-                        fxi += ftb
-                        fyi += fnb
-                        tqi = fma(ri, ftb, tqi)
-                        if delta > MAX_OVERLAP * ri and first_base == n:
-                            first_base = i
-                    else:
-                        xi_base[i] = fn_base[i] = ft_base[i] = 0.0
-                    if kick:       # closing half kick
-                        vxi = fma(D[a + KM], fxi, vxi)
-                        vyi = fma(D[a + KM], fyi, vyi)
-                        wi = fma(D[a + KI], tqi, wi)
-                    if store:
-                        A[c + FX] = fxi
-                        A[c + FY] = fyi
-                        A[c + TQ] = tqi
-                    else:          # the next opening half kick, with the same forces
-                        vxi = fma(D[a + KM], fxi, vxi)
-                        vyi = fma(D[a + KM], fyi, vyi)
-                        wi = fma(D[a + KI], tqi, wi)
-                        A[c + TH] = fma(dt, wi, A[c + TH])
-                        A[c + FX] = mass[i] * gx
-                        A[c + FY] = mass[i] * gy
-                        A[c + TQ] = 0.0
-                    if kick:
-                        D[a + VX] = vxi
-                        D[a + VY] = vyi
-                        D[a + W] = wi
-                flag[t] = first_base
-            done += 1
-            phase = AT_STEP if store else KICKED
-            for t in range(nchunk):
-                first = min(first, flag[t])
-            if first < n:
-                return done, BAD, first, phase
-        if done >= nsteps:
-            return done, OK, -1, phase
-        opening = phase == AT_STEP
-        phase = PENDING
+                    hit |= D[a + R] - D[a + Y] > MAX_OVERLAP * D[a + R]
+            flag[t] = hit
+        flagged = False
+        for t in range(nchunk):
+            flagged |= flag[t] != 0
+        close = store or flagged
         for t in prange(nchunk):
             moved = False
             for i in range(bounds[t], bounds[t + 1]):
                 a = DISK_FIELDS * i
-                if opening:     # the opening half kick and the angle, then gravity
-                    c = FORCE_FIELDS * i
-                    vx = fma(D[a + KM], A[c + FX], D[a + VX])
-                    vy = fma(D[a + KM], A[c + FY], D[a + VY])
-                    w = fma(D[a + KI], A[c + TQ], D[a + W])
-                    D[a + VX] = vx
-                    D[a + VY] = vy
-                    D[a + W] = w
-                    A[c + TH] = fma(dt, w, A[c + TH])
+                c = FORCE_FIELDS * i
+                yi, ri = D[a + Y], D[a + R]
+                vxi, vyi, wi = D[a + VX], D[a + VY], D[a + W]
+                fxi, fyi, tqi = A[c + FX], A[c + FY], A[c + TQ]
+                for k in range(trow[i], trow[i + 1]):    # pairs (h, i): the reactions
+                    p = tcol[k]
+                    fxi -= fx[p]
+                    fyi -= fy[p]
+                    tqi = fma(ri, ft[p], tqi)
+                for p in range(row[i], row[i + 1]):      # pairs (i, j)
+                    fxi += fx[p]
+                    fyi += fy[p]
+                    tqi = fma(ri, ft[p], tqi)
+                # the base (a wall at y = 0), after all pairs
+                delta = ri - yi
+                wri = wi * ri
+                if has_base and delta > 0.0:
+                    eta_n = coef * math.sqrt(mass[i]) if coef > 0.0 else eta_c
+                    fnb, ftb, xi_base[i] = contact_law(delta, -vyi, vxi + wri, xi_base[i],
+                                                       eta_n, kn, kt, eta_t, mu_b, dt)
+                    fn_base[i] = fnb
+                    ft_base[i] = ftb
+                    fxi += ftb
+                    fyi += fnb
+                    tqi = fma(ri, ftb, tqi)
+                else:
+                    xi_base[i] = fn_base[i] = ft_base[i] = 0.0
+                if kick:       # closing half kick
+                    vxi = fma(D[a + KM], fxi, vxi)
+                    vyi = fma(D[a + KM], fyi, vyi)
+                    wi = fma(D[a + KI], tqi, wi)
+                if close:
+                    A[c + FX] = fxi
+                    A[c + FY] = fyi
+                    A[c + TQ] = tqi
+                else:          # the next step's opening half kick, with the same forces
+                    vxi = fma(D[a + KM], fxi, vxi)
+                    vyi = fma(D[a + KM], fyi, vyi)
+                    wi = fma(D[a + KI], tqi, wi)
+                    A[c + TH] = fma(dt, wi, A[c + TH])
                     A[c + FX] = mass[i] * gx
                     A[c + FY] = mass[i] * gy
                     A[c + TQ] = 0.0
-                else:
-                    vx = D[a + VX]
-                    vy = D[a + VY]
-                x = fma(dt, vx, D[a + X])
-                y = fma(dt, vy, D[a + Y])
-                D[a + X] = x
-                D[a + Y] = y
-                ex = x - ref_pos[i, 0]
-                ey = y - ref_pos[i, 1]
-                # not <=: a non-finite position (NaN) also asks for a rebuild, where the
-                # engine checks for non-finite values
-                moved |= not ex * ex + ey * ey <= h2
+                if kick:
+                    D[a + VX] = vxi
+                    D[a + VY] = vyi
+                    D[a + W] = wi
+                if not close:  # and the drift
+                    D[a + X], D[a + Y], far = drift(D[a + X], yi, vxi, vyi, ref_pos[i, 0],
+                                                    ref_pos[i, 1], dt, h2)
+                    moved |= far
             flag[t] = moved
+        done += 1
+        if flagged:
+            first = n
+            for p in range(npairs):          # the first flagged pair has the lowest i
+                if over[p] != 0:
+                    first = pi[p]
+                    break
+            for i in range(min(first, n) if has_base else 0):
+                a = DISK_FIELDS * i
+                if D[a + R] - D[a + Y] > MAX_OVERLAP * D[a + R]:
+                    first = i
+                    break
+            return done, BAD, first, AT_STEP
+        if close:
+            return done, OK, -1, AT_STEP
         for t in range(nchunk):
             if flag[t] != 0:
-                return done, REBUILD, -1, phase
+                return done, REBUILD, -1, PENDING
 
 
 def _variant(fn, name: str):
@@ -437,25 +460,23 @@ def advance(D, A, mass, idx, prs, xi_base, fn_base, ft_base, ref_pos, height, gr
         lim: a pair overlap above this [m] is flagged (:func:`overlap_limit`).
         height (0: base at y = 0) [m], gravity (2,) [m/s^2], law (8,), dt [s]: as named.
         phase: where the state stands, as the last call returned it: AT_STEP (a step
-            boundary: full-step velocities, A holds forces), PENDING (the last call
-            returned REBUILD after its drift: A holds gravity, the step's forces and
+            boundary: full-step velocities, A holds forces) or PENDING (the last call
+            returned REBUILD after a drift: A holds gravity, the step's forces and
             closing kick are due before new steps start; with ``nsteps = 0`` the call
-            only finishes that step, or with dt = 0 evaluates the forces at rest) or
-            KICKED (a flagged step inside a call: the velocities and angles already
-            carry the next step's opening kick and A holds gravity).
+            only finishes that step, or with dt = 0 evaluates the forces at rest).
         parallel: run the chunks on threads. The choice is made here, in Python: a
             compiled caller of the multithreaded variant would start numba's worker
             threads even for serial runs, and they were seen to burn a second core.
 
     Returns:
         (steps completed, status OK/REBUILD/BAD, the flagged disk for BAD or -1, the
-        phase to pass to the next call): BAD, after the step is complete, for a pair
+        phase to pass to the next call): BAD, at the boundary after the step, for a pair
         overlap above ``lim`` (flagging the pair's i) or a base overlap above
         MAX_OVERLAP of the radius, the first such disk. A non-finite position is never
         within the skin: it ends the call as REBUILD, so the caller checks for
         non-finite values before it rebuilds. On REBUILD the count excludes the step
-        whose drift is done and whose forces are pending. OK always ends at a step
-        boundary (AT_STEP).
+        whose drift is done and whose forces are pending. OK and BAD always end at a
+        step boundary (AT_STEP).
     """
     step_loop = _advance_par if parallel else _advance_serial
     return step_loop(D.reshape(-1), A.reshape(-1), mass, *idx, *prs, xi_base, fn_base,
