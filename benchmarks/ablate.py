@@ -33,14 +33,11 @@ ROOT = HERE.parent
 SECTION = ("<!-- bench:ablate:start -->", "<!-- bench:ablate:end -->")
 
 #: the pair loop's slice, the disk loop's two pair sums and its drift
-PAIRS = """                for p in range(np.uint64(npairs * t // nchunk),
-                               np.uint64(npairs * (t + 1) // nchunk)):
-"""
+PAIRS = "np.uint64(npairs * (t + 1) // nchunk)):"
 SUMS = [("for k in range(trow[i], trow[i + 1]):", "for k in range(trow[i], trow[i]):"),
         ("for p in range(row[i], row[i + 1]):", "for p in range(row[i], row[i]):")]
-DRIFT = """                if not close:  # and the drift
-"""
-NO_PAIRS = (PAIRS, PAIRS.replace("npairs * (t + 1) // nchunk", "npairs * t // nchunk"))
+DRIFT = "if not close:  # and the drift"
+NO_PAIRS = (PAIRS, PAIRS.replace("(t + 1)", "t"))
 NO_DRIFT = (DRIFT, DRIFT.replace("not close", "False"))
 #: name -> edits (old, new) of kernel.py; "full" is the engine as it is
 VARIANTS = {

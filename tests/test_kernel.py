@@ -26,8 +26,8 @@ def _kernel_forces(st, law, xi_pairs, xi_base, gravity, dt, parallel):
     vel, omega = st.vel.copy(), st.omega.copy()   # the kernel kicks them by dt/2
     # parallel: three chunks, so that pairs between chunks are exercised
     nchunk = 3 if parallel else 1
-    owner = np.searchsorted(kernel.index(pairs, st.radius, nchunk).bounds, np.arange(st.n),
-                            side="right")
+    bounds = kernel.index(pairs, st.radius, st.mass, law.as_array(), nchunk).bounds
+    owner = np.searchsorted(bounds, np.arange(st.n), side="right")
     assert np.any(owner[pairs[:, 0]] != owner[pairs[:, 1]]) or not parallel
     bad = kernel.compute_forces(st.pos, vel, omega, st.radius, st.mass, st.inertia, out[0],
                                 out[1], pairs, shift, xi, fn, ft, xb, fnb, ftb, st.box.width,
@@ -139,7 +139,7 @@ def test_chunked_forces_are_bit_identical_to_serial(rng, nchunk):
     xi0 = rng.normal(0, 2e-6, len(pairs))
     out = []
     for k in (1, nchunk):
-        bounds = kernel.index(pairs, st.radius, k).bounds
+        bounds = kernel.index(pairs, st.radius, st.mass, ContactLaw().as_array(), k).bounds
         assert bounds[0] == 0 and bounds[-1] == st.n and np.all(np.diff(bounds) >= 0)
         arrays = [st.vel.copy(), st.omega.copy(), np.zeros((st.n, 2)), np.zeros(st.n),
                   xi0.copy(), np.zeros(len(pairs)), np.zeros(len(pairs)),
@@ -161,7 +161,7 @@ def test_chunks_balance_the_disk_loop(rng, nchunk):
     holds each disk's pairs (i < j, j) in list order (the summation order)."""
     st = random_state(rng, 40, 12, periodic_y=False)
     pairs, _ = neighbors.build(st.pos, st.radius, st.box.width, 0.0, 0.0008)
-    idx = kernel.index(pairs, st.radius, nchunk)
+    idx = kernel.index(pairs, st.radius, st.mass, ContactLaw().as_array(), nchunk)
     b = idx.bounds.astype(np.int64)
     assert b[0] == 0 and b[-1] == st.n and np.all(np.diff(b) > 0)
     per_disk = np.bincount(pairs[:, 0], minlength=st.n) + \

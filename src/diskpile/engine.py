@@ -179,7 +179,8 @@ class Engine:
         self._xi, self._fn, self._ft = self._prs.xi, self._prs.fn, self._prs.ft
 
     def _index(self):
-        self._idx = kernel.index(self._pairs, self._radius, self._nchunk())
+        self._idx = kernel.index(self._pairs, self._radius, self._mass, self._law,
+                                 self._nchunk())
 
     def _nchunk(self) -> int:
         """Chunks of disks, one per thread actually used."""

@@ -78,15 +78,18 @@ def contact_law(delta, vn, vt, xi, eta_n, kn, kt, eta_t, mu, dt):
     return fn, ft, xi_new
 
 
-@jit()
-def pair_eta(mass, i, j, eta_c, coef):
-    """The normal dashpot [kg/s] of pair (i, j): eta_c, or with a restitution coefficient
-    (coef > 0) coef * sqrt(reduced mass), the masses gathered only then."""
+def pair_dashpots(pairs, mass, law) -> np.ndarray:
+    """(P,) normal dashpot [kg/s] of each pair (i, j) of ``pairs`` (P, 2): ``law``'s eta_n,
+    or with a restitution coefficient (``law[7]`` > 0) law[7] * sqrt(reduced mass), in
+    the rounding of the step loops, which take them from here (one load per pair instead
+    of a branch on the damping mode and two gathers of the masses: 4 % of a step)."""
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    mass = np.asarray(mass, dtype=np.float64)
+    coef = float(law[7])
     if coef > 0.0:
-        mi = mass[i]
-        mj = mass[j]
-        return coef * math.sqrt(mi * mj / (mi + mj))
-    return eta_c
+        mi, mj = mass[pairs[:, 0]], mass[pairs[:, 1]]
+        return coef * np.sqrt(mi * mj / (mi + mj))
+    return np.full(len(pairs), float(law[2]))
 
 
 @jit()
@@ -96,7 +99,7 @@ def pair_contact(dx, dy, d2, rs, gx0, gy0, w, xi, kn, kt, eta_n, eta_t, mu, dt):
     Args:
         dx, dy: separation x_j - x_i [m]; d2 = dx^2 + dy^2; rs = r_i + r_j [m].
         gx0, gy0: v_i - v_j [m/s]; w = omega_i r_i + omega_j r_j [m/s].
-        xi: spring [m]; the rest as :func:`contact_law` (eta_n from :func:`pair_eta`).
+        xi: spring [m]; the rest as :func:`contact_law` (eta_n from :func:`pair_dashpots`).
 
     Returns:
         (fx, fy force on i [N], fn [N], ft [N], new xi [m], overlap [m]).
@@ -194,6 +197,7 @@ class PairIndex(NamedTuple):
         bounds: (nchunk+1,) uint32 disk chunks, one per thread (:func:`chunks`).
         rad_i, rad_j: (P,) radii [m] of each pair's disks, gathered once per list (two
             gathers fewer per pair in the vectorized pair loop: measured 3-5 % of a step).
+        eta_p: (P,) normal dashpots [kg/s] (:func:`pair_dashpots`).
 
     Unsigned indices spare the loops NumPy's negative-index wraparound on every gather
     (measured ~8 % of a step).
@@ -207,6 +211,7 @@ class PairIndex(NamedTuple):
     bounds: np.ndarray
     rad_i: np.ndarray
     rad_j: np.ndarray
+    eta_p: np.ndarray
 
 
 def pairs_of(xi, shift, width, height, fn=0.0, ft=0.0) -> Pairs:
@@ -224,12 +229,13 @@ def pairs_of(xi, shift, width, height, fn=0.0, ft=0.0) -> Pairs:
                  np.zeros(npairs, np.int8))
 
 
-def index(pairs, radius, nchunk) -> PairIndex:
+def index(pairs, radius, mass, law, nchunk) -> PairIndex:
     """The :class:`PairIndex` of an (i, j)-sorted list.
 
     Args:
-        pairs: (P, 2) int, i < j, sorted by (i, j); radius: (N,) disk radii [m];
-            nchunk: disk chunks (threads).
+        pairs: (P, 2) int, i < j, sorted by (i, j); radius, mass: (N,) disk radii [m]
+            and masses [kg]; law: (8,) the contact law's parameter vector; nchunk: disk
+            chunks (threads).
     """
     pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
     radius = np.asarray(radius, dtype=np.float64)
@@ -241,10 +247,10 @@ def index(pairs, radius, nchunk) -> PairIndex:
                      np.ascontiguousarray(pairs[:, 1], dtype=np.uint32),
                      row.astype(np.uint64), trow.astype(np.uint64), tcol.astype(np.uint32),
                      chunks(pairs, row, nchunk).astype(np.uint32), radius[pairs[:, 0]],
-                     radius[pairs[:, 1]])
+                     radius[pairs[:, 1]], pair_dashpots(pairs, mass, law))
 
 
-def _advance(D, A, mass, pi, pj, row, trow, tcol, bounds, rad_i, rad_j, xi, fn, ft, sx, sy,
+def _advance(D, A, mass, pi, pj, row, trow, tcol, bounds, rad_i, rad_j, eta_p, xi, fn, ft, sx, sy,
              fx, fy, over, xi_base, fn_base, ft_base, ref_pos, height, gravity, law, dt,
              half_skin, lim, nsteps, phase):
     """The step loop, written once and compiled twice (serially and multithreaded).
@@ -333,7 +339,7 @@ def _advance(D, A, mass, pi, pj, row, trow, tcol, bounds, rad_i, rad_j, xi, fn, 
                 f_x, f_y, f_n, f_t, xi_new, delta = pair_contact(
                     dx, dy, d2, rs, D[a + VX] - D[b + VX], D[a + VY] - D[b + VY],
                     fma(D[b + W], rj, D[a + W] * ri), xi[p], kn, kt,
-                    pair_eta(mass, i, j, eta_c, coef), eta_t, mu, dt)
+                    eta_p[p], eta_t, mu, dt)
                 touching = d2 < rs * rs      # computed for all, kept for these
                 fx[p] = f_x if touching else 0.0
                 fy[p] = f_y if touching else 0.0
@@ -515,9 +521,10 @@ def compute_forces(pos, vel, omega, radius, mass, inertia, force, torque, pairs,
     A = np.zeros((n, FORCE_FIELDS))
     gravity_forces(A, mass, gravity)
     prs = pairs_of(xi, shift, width, height, fn, ft)
-    done, status, disk, _ = advance(D, A, mass, index(pairs, radius, nchunk), prs, xi_base,
-                                    fn_base, ft_base, pos, height, gravity, law, dt, 0.0,
-                                    overlap_limit(radius), 0, PENDING, nchunk > 1)
+    idx = index(pairs, radius, mass, law, nchunk)
+    done, status, disk, _ = advance(D, A, mass, idx, prs, xi_base, fn_base, ft_base, pos,
+                                    height, gravity, law, dt, 0.0, overlap_limit(radius), 0,
+                                    PENDING, nchunk > 1)
     xi[:], fn[:], ft[:] = prs.xi, prs.fn, prs.ft
     vel[:] = D[:, VX:VY + 1]
     omega[:] = D[:, W]
