@@ -132,8 +132,8 @@ def test_fold_counts_images():
 
 @pytest.mark.parametrize("nchunk", [2, 3, 7])
 def test_chunked_forces_are_bit_identical_to_serial(rng, nchunk):
-    """Any chunking (cross-chunk pairs precomputed, the rest scattered) gives the serial
-    summation order, so the same bits."""
+    """Any chunking (the pairs in slices that write only their own slots, the disks in
+    chunks that sum them) gives the serial summation order, so the same bits."""
     st = random_state(rng, 12, 8, periodic_y=False)
     pairs, shift = neighbors.build(st.pos, st.radius, st.box.width, 0.0, 0.0008)
     xi0 = rng.normal(0, 2e-6, len(pairs))

@@ -522,9 +522,12 @@ def compute_forces(pos, vel, omega, radius, mass, inertia, force, torque, pairs,
     gravity_forces(A, mass, gravity)
     prs = pairs_of(xi, shift, width, height, fn, ft)
     idx = index(pairs, radius, mass, law, nchunk)
-    done, status, disk, _ = advance(D, A, mass, idx, prs, xi_base, fn_base, ft_base, pos,
-                                    height, gravity, law, dt, 0.0, overlap_limit(radius), 0,
-                                    PENDING, nchunk > 1)
+    # own copies of the arrays the loops write (they are compiled noalias: a caller's two
+    # views of one buffer must not reach them)
+    base = [np.array(b, dtype=np.float64) for b in (xi_base, fn_base, ft_base)]
+    done, status, disk, _ = advance(D, A, mass, idx, prs, *base, pos, height, gravity, law,
+                                    dt, 0.0, overlap_limit(radius), 0, PENDING, nchunk > 1)
+    xi_base[:], fn_base[:], ft_base[:] = base
     xi[:], fn[:], ft[:] = prs.xi, prs.fn, prs.ft
     vel[:] = D[:, VX:VY + 1]
     omega[:] = D[:, W]
