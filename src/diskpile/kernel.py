@@ -250,9 +250,9 @@ def index(pairs, radius, mass, law, nchunk) -> PairIndex:
                      radius[pairs[:, 1]], pair_dashpots(pairs, mass, law))
 
 
-def _advance(D, A, mass, pi, pj, row, trow, tcol, bounds, rad_i, rad_j, eta_p, xi, fn, ft, sx, sy,
-             fx, fy, over, xi_base, fn_base, ft_base, ref_pos, height, gravity, law, dt,
-             half_skin, lim, nsteps, phase):
+def _advance(D, A, mass, pi, pj, row, trow, tcol, bounds, rad_i, rad_j, eta_p, xi, fn, ft,
+             sx, sy, fx, fy, over, xi_base, fn_base, ft_base, ref_pos, height, gravity, law,
+             dt, half_skin, lim, nsteps, phase):
     """The step loop, written once and compiled twice (serially and multithreaded).
 
     ``D`` and ``A`` are the flattened disk and force records (see :data:`X`), the pair
