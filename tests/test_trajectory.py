@@ -1,0 +1,67 @@
+"""The engine's trajectories, bit for bit, against a stored reference.
+
+Speed work on the step loops is meant to leave every rounding as it was (docs/performance.md
+says which changes were bit-identical); this test holds them to it. A pile of 80 disks
+with random velocities and spins, some pressed into the base, is stepped 29,001 steps in
+calls of mixed lengths with both damping modes, on 1 and 2 threads, and every array of the
+final state must equal ``tests/data/trajectory.npz`` exactly.
+
+A change that is meant to alter the rounding (a new integrator, another order of summation)
+regenerates the reference, and says why in its commit::
+
+    .venv/bin/python tests/test_trajectory.py
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from diskpile.engine import Engine
+from diskpile.law import ContactLaw
+from diskpile.state import disks
+
+from conftest import AREAL, DT, jittered_packing
+
+REFERENCE = Path(__file__).parent / "data" / "trajectory.npz"
+LAWS = {"eta": ContactLaw(), "restitution": ContactLaw(damping_ratio_n=0.15)}
+CALLS = (1000, 1, 2, 997, 3000, 1, 4000, 20000)
+FIELDS = ("pos", "vel", "omega", "theta", "force", "torque")
+
+
+def final_state(law: ContactLaw, threads: int) -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(7)
+    box, pos, radius = jittered_packing(rng, 20, 4, box_height=False, spacing=1.0,
+                                        jitter=0.01, lift=-2e-5)
+    st = disks(box, pos, radius, AREAL, vel=rng.normal(0, 0.02, pos.shape),
+               omega=rng.normal(0, 5, len(radius)))
+    eng = Engine(st, law, dt=DT, gravity=10.0, threads=threads)
+    for k in CALLS:
+        eng.step(k)
+    s = eng.state()
+    out = {f: getattr(s, f) for f in FIELDS}
+    out.update(xi=s.neighbors.xi, pairs=s.neighbors.pairs, fn=s.contacts.fn,
+               ft=s.contacts.ft, xi_base=s.neighbors.xi_base, fn_base=s.contacts.fn_base,
+               ft_base=s.contacts.ft_base)
+    return out
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+@pytest.mark.parametrize("name", sorted(LAWS))
+def test_trajectory_is_the_reference_bit_for_bit(name, threads):
+    ref = np.load(REFERENCE)
+    got = final_state(LAWS[name], threads)
+    # the reference ends with disks on the base and touching pairs
+    assert np.count_nonzero(ref[f"{name}/fn_base"]) > 0 < np.count_nonzero(ref[f"{name}/fn"])
+    changed = [f for f, a in got.items() if not np.array_equal(a, ref[f"{name}/{f}"])]
+    assert not changed, (f"{name}, {threads} thread(s): {changed} differ from "
+                         f"{REFERENCE.name} (if intended, regenerate it: see this file)")
+
+
+if __name__ == "__main__":
+    arrays = {f"{name}/{f}": a for name, law in LAWS.items()
+              for f, a in final_state(law, 1).items()}
+    np.savez_compressed(REFERENCE, **arrays)
+    print(f"wrote {REFERENCE} ({len(arrays)} arrays)")
