@@ -136,6 +136,20 @@ def drift(x, y, vx, vy, rx, ry, dt, h2):
     return x, y, not ex * ex + ey * ey <= h2
 
 
+@jit()
+def half_kick(km, ki, fx, fy, tq, vx, vy, w):
+    """Velocities (vx, vy) [m/s] and spin w [rad/s] after a half kick with force (fx, fy)
+    [N] and torque tq [N m]; km = (dt/2)/m, ki = (dt/2)/I (the kick factors)."""
+    return fma(km, fx, vx), fma(km, fy, vy), fma(ki, tq, w)
+
+
+@jit()
+def too_deep(r, y):
+    """Whether a disk of radius r [m] at height y [m] overlaps the base by more than
+    MAX_OVERLAP of its radius."""
+    return r - y > MAX_OVERLAP * r
+
+
 #: columns of the packed disk record ``D`` (N, 8): position, velocity, angular velocity,
 #: radius, and the half-kick factors (dt/2)/m, (dt/2)/I; and of the force record ``A``
 #: (N, 4): force, torque, angle. A disk's kinematics sit in one 64-byte row, so the pair
@@ -299,9 +313,8 @@ def _advance(D, A, mass, pi, pj, row, trow, tcol, bounds, rad_i, rad_j, eta_p, x
             for i in range(bounds[t], bounds[t + 1]):
                 a = DISK_FIELDS * i
                 c = FORCE_FIELDS * i
-                vx = fma(D[a + KM], A[c + FX], D[a + VX])
-                vy = fma(D[a + KM], A[c + FY], D[a + VY])
-                w = fma(D[a + KI], A[c + TQ], D[a + W])
+                vx, vy, w = half_kick(D[a + KM], D[a + KI], A[c + FX], A[c + FY],
+                                      A[c + TQ], D[a + VX], D[a + VY], D[a + W])
                 D[a + VX] = vx
                 D[a + VY] = vy
                 D[a + W] = w
@@ -352,7 +365,7 @@ def _advance(D, A, mass, pi, pj, row, trow, tcol, bounds, rad_i, rad_j, eta_p, x
             if has_base:
                 for i in range(bounds[t], bounds[t + 1]):
                     a = DISK_FIELDS * i
-                    hit |= D[a + R] - D[a + Y] > MAX_OVERLAP * D[a + R]
+                    hit |= too_deep(D[a + R], D[a + Y])
             flag[t] = hit
         flagged = False
         for t in range(nchunk):
@@ -390,17 +403,15 @@ def _advance(D, A, mass, pi, pj, row, trow, tcol, bounds, rad_i, rad_j, eta_p, x
                 else:
                     xi_base[i] = fn_base[i] = ft_base[i] = 0.0
                 if kick:       # closing half kick
-                    vxi = fma(D[a + KM], fxi, vxi)
-                    vyi = fma(D[a + KM], fyi, vyi)
-                    wi = fma(D[a + KI], tqi, wi)
+                    vxi, vyi, wi = half_kick(D[a + KM], D[a + KI], fxi, fyi, tqi, vxi, vyi,
+                                             wi)
                 if close:
                     A[c + FX] = fxi
                     A[c + FY] = fyi
                     A[c + TQ] = tqi
                 else:          # the next step's opening half kick, with the same forces
-                    vxi = fma(D[a + KM], fxi, vxi)
-                    vyi = fma(D[a + KM], fyi, vyi)
-                    wi = fma(D[a + KI], tqi, wi)
+                    vxi, vyi, wi = half_kick(D[a + KM], D[a + KI], fxi, fyi, tqi, vxi, vyi,
+                                             wi)
                     A[c + TH] = fma(dt, wi, A[c + TH])
                     A[c + FX] = mass[i] * gx
                     A[c + FY] = mass[i] * gy
@@ -423,7 +434,7 @@ def _advance(D, A, mass, pi, pj, row, trow, tcol, bounds, rad_i, rad_j, eta_p, x
                     break
             for i in range(min(first, n) if has_base else 0):
                 a = DISK_FIELDS * i
-                if D[a + R] - D[a + Y] > MAX_OVERLAP * D[a + R]:
+                if too_deep(D[a + R], D[a + Y]):
                     first = i
                     break
             return done, BAD, first, AT_STEP
