@@ -3,8 +3,9 @@
 :func:`~diskpile.report.report.write_report` analyses a run (or reuses the analysis a
 previous report of the same run file stored) and writes ``figures/`` (Figs. 1-8 of the
 paper and a Fig. 9 of the density profile, as PNG and PDF), ``results.json``,
-``slices.csv``, ``report.md`` and a self-contained ``report.html``. The ensemble's report (:mod:`diskpile.ensemble`) draws the profile
-figures with the same functions, with +-1 std bands.
+``slices.csv``, ``report.md`` and a self-contained ``report.html``. The ensemble's report
+(:mod:`diskpile.ensemble`) draws the profile figures with the same functions, with +-1 std
+bands.
 """
 
 from .figures import FIGURES, PROFILE_FIGURES, make_figures
