@@ -157,10 +157,13 @@ def test_chunked_forces_are_bit_identical_to_serial(rng, nchunk):
 @pytest.mark.parametrize("nchunk", [2, 3])
 def test_chunks_balance_the_disk_loop(rng, nchunk):
     """The disk loop of a chunk reads each pair at its i and again at its j, and does some
-    work per disk: counting both splits it to within a row's work. The transposed list
-    holds each disk's pairs (i < j, j) in list order (the summation order)."""
+    work per disk: counting both splits it to within a row's work, also when the pairs
+    crowd at one end of the list (here the first third of the disks has all of them,
+    where an equal split by disks is far off). The transposed list holds each disk's
+    pairs (i < j, j) in list order (the summation order)."""
     st = random_state(rng, 40, 12, periodic_y=False)
     pairs, _ = neighbors.build(st.pos, st.radius, st.box.width, 0.0, 0.0008)
+    pairs = pairs[pairs[:, 1] < st.n // 3]
     idx = kernel.index(pairs, st.radius, st.mass, ContactLaw().as_array(), nchunk)
     b = idx.bounds.astype(np.int64)
     assert b[0] == 0 and b[-1] == st.n and np.all(np.diff(b) > 0)
@@ -169,6 +172,8 @@ def test_chunks_balance_the_disk_loop(rng, nchunk):
     work = np.add.reduceat(per_disk, b[:-1])
     assert work.sum() == 2 * len(pairs) + st.n
     assert work.max() - work.min() <= 2 * per_disk.max(), work
+    even = np.add.reduceat(per_disk, np.arange(nchunk) * st.n // nchunk)
+    assert even.max() - even.min() > 2 * per_disk.max(), even
     for j in range(st.n):
         got = idx.tcol[idx.trow[j]:idx.trow[j + 1]]
         np.testing.assert_array_equal(got, np.flatnonzero(pairs[:, 1] == j))
