@@ -59,6 +59,25 @@ def hex_network(nx: int, ny: int, seed: int = 0, squeeze=1e-3, jitter=2e-4) -> F
                              d / np.hypot(*d.T)[:, None], fn, ft, G)
 
 
+def wedge(tie: float, g: float = G) -> Frame:
+    """Two disks side by side on the base, touching (the "tie" contact 0, normal force
+    ``tie`` [N]), and a third resting on both (60 degrees), at rest under g: the tie is
+    the network's one self-stress, so the other contact forces follow from balance. With
+    tie = 0 the pile is statically determinate (|ft| / fn = tan 15 deg at every contact)."""
+    pos = np.array([[0.05 - R, R], [0.05 + R, R], [0.05, R + np.sqrt(3) * R]])
+    i, j = np.array([0, 0, 1, 0, 1]), np.array([1, 2, 2, -1, -1])
+    d = np.where(j[:, None] >= 0, pos[np.maximum(j, 0)] - pos[i], [0.0, -1.0])
+    args = (0.2, pos, [R] * 3, [M] * 3, i, j, d / np.hypot(*d.T)[:, None])
+    probe = Frame.from_arrays(*args, np.ones(5), np.zeros(5), g)
+    net = frozen.network(probe, LAW)
+    a = np.hstack([net.bn.T.toarray(), -net.bt.T.toarray()])  # (9, 10): (fn, ft) -> force
+    rhs = -frozen.load(probe, g)                              # contacts balance gravity
+    rest, *_ = np.linalg.lstsq(a[:, 1:], rhs - a[:, 0] * tie, rcond=None)
+    f = np.concatenate([[tie], rest])
+    assert np.abs(a @ f - rhs).max() < 1e-12 * M * g
+    return Frame.from_arrays(*args, f[:5], f[5:], g)
+
+
 def balance(frame: Frame, res: frozen.FrozenResponse, dg: float) -> np.ndarray:
     """(N, 3) net force increment (x, y) and torque / radius on each disk, load included."""
     f = -res.dfn[:, None] * frame.normal + res.dft[:, None] * frame.tangent
@@ -166,6 +185,135 @@ def test_unsupported_disk_is_reported_and_an_unbalanced_mechanism_raises():
                                 [[0, -1], n], [2 * M * G, 1e-3], [0, 0], G)
     with pytest.raises(frozen.FrozenError, match="mechanism"):
         frozen.solve(oblique, -1.0, LAW)
+
+
+# -- 2b. unilateral network ----------------------------------------------------------------
+@pytest.mark.parametrize("pile, dg, kw", [("reference", -1.0, {}),
+                                          ("reference", -1.0, {"tol": 0.3}),
+                                          ("wedge", -1.0, {"tol": 0.5, "sliding": "keep"})])
+def test_unilateral_equals_bilateral_without_tension_or_slip(reference, pile, dg, kw):
+    if pile == "reference":
+        before = Frame.from_state(reference.stages["before"].state, 10.0)
+    else:
+        before = wedge(0.01 * M * G)       # a reduction compresses the tie: nothing opens
+    bi = frozen.solve(before, dg, LAW, **kw)
+    assert bi.n_sliding > 0 or "tol" not in kw
+    mu_c = np.where(before.base, LAW.mu_base, LAW.mu)
+    fn1, ft1 = before.fn + bi.dfn, before.ft + bi.dft
+    spring = bi.keep & ~(bi.sliding & (bi.sliding_mode == "normal"))   # contacts with kt
+    assert not np.any(bi.keep & (fn1 < 0))
+    assert not np.any(spring & (np.abs(ft1) > mu_c * fn1))
+    assert not bi.opened.any() and not bi.freed.any() and bi.iterations == 0
+    uni = frozen.solve_unilateral(before, dg, LAW, **kw)
+    assert uni.iterations == 1 and not uni.opened.any() and not uni.freed.any()
+    assert uni.n_sliding == bi.n_sliding and np.array_equal(uni.keep, bi.keep)
+    for name in ("du", "dtheta", "dfn", "dft"):
+        want = getattr(bi, name)
+        np.testing.assert_allclose(getattr(uni, name), want, rtol=0,
+                                   atol=1e-12 * np.abs(want).max(), err_msg=name)
+
+
+def test_unilateral_opens_the_tie_of_a_wedge():
+    # a gravity increase presses the top disk between the two bottom ones, which the
+    # bilateral network holds together by pulling on their tie (0.01 of a weight): the
+    # unilateral network opens it, and the rest is the statically determinate wedge at g + dg
+    tie, dg = 0.01 * M * G, 3.0
+    before = wedge(tie)
+    bi = frozen.solve(before, dg, LAW)
+    assert before.fn[0] + bi.dfn[0] < 0 and np.all(before.fn[1:] + bi.dfn[1:] > 0)
+    uni = frozen.solve_unilateral(before, dg, LAW)
+    assert list(np.flatnonzero(uni.opened)) == [0] and not uni.freed.any()
+    assert uni.iterations == 2 and not uni.keep[0] and np.all(uni.keep[1:])
+    assert uni.dfn[0] == -before.fn[0] and uni.dft[0] == -before.ft[0]
+    fn1, ft1 = before.fn + uni.dfn, before.ft + uni.dft
+    assert np.all(fn1[uni.keep] > 0)
+    assert np.all(np.abs(ft1) <= LAW.mu * fn1 + 1e-15)
+    assert len(uni.unsupported) == 0 and uni.residual < 1e-12
+    assert np.abs(balance(before, uni, dg)).max() < 1e-9 * M * abs(dg)
+    free_wedge = wedge(0.0, G + dg)
+    np.testing.assert_allclose(fn1, free_wedge.fn, rtol=0, atol=1e-12 * M * G)
+    np.testing.assert_allclose(ft1, free_wedge.ft, rtol=0, atol=1e-12 * M * G)
+    after = uni.after_frame(before)
+    assert after.fn[0] == 0 and after.ft[0] == 0
+    np.testing.assert_allclose(after.fn[after.base].sum(), 3 * M * (G + dg), rtol=1e-12)
+    with pytest.raises(frozen.FrozenError, match="max_iter = 1"):
+        frozen.solve_unilateral(before, dg, LAW, max_iter=1)
+
+
+def test_unilateral_frees_base_contacts_over_mu_base():
+    # a reduction raises |ft| / fn at the base of the wedge from 0.092 to 0.099 (the disk
+    # contacts: 0.279 -> 0.302, below mu = 0.4): over mu_base = 0.095, both base contacts
+    # are freed; their tangential force is then held (0.103 fn afterwards: the stated
+    # approximation), and the three disks still balance on the normal springs
+    law = dataclasses.replace(LAW, mu_base=0.095)
+    before, dg = wedge(0.01 * M * G), -1.0
+    uni = frozen.solve_unilateral(before, dg, law)
+    assert list(np.flatnonzero(uni.freed)) == [3, 4] and not uni.opened.any()
+    assert uni.iterations == 2 and np.all(uni.keep) and uni.n_sliding == 0
+    assert np.all(uni.dft[uni.freed] == 0) and np.all(uni.dfn[uni.freed] != 0)
+    fn1, ft1 = before.fn + uni.dfn, before.ft + uni.dft
+    assert np.all(np.abs(ft1[:3]) <= law.mu * fn1[:3])
+    assert np.abs(balance(before, uni, dg)).max() < 1e-9 * M * abs(dg)
+    assert uni.residual < 1e-12
+
+
+def test_unilateral_reference_pile_under_a_large_reduction(reference):
+    """dg = -3 (g 10 -> 7): the bilateral network puts 2 contacts in tension and 10 over
+    their cap. Both tensile contacts belong to disk 0, a disk on the base pressed down by
+    one neighbour; opened one per solve, the first leaves it on its base contact, free to
+    roll: that zero mode carries the rest state's own imbalance (released with the opened
+    force), a residual of a few 1e-5, accepted with max_residual = 1e-4."""
+    before = Frame.from_state(reference.stages["before"].state, 10.0)
+    dg = -3.0
+    bi = frozen.solve(before, dg, LAW)
+    with pytest.raises(frozen.FrozenError, match="residual"):
+        frozen.solve_unilateral(before, dg, LAW)
+    uni = frozen.solve_unilateral(before, dg, LAW, max_residual=1e-4)
+    assert uni.opened.any() and uni.freed.any() and uni.iterations >= 2
+    assert not np.any(uni.opened & uni.freed) and not np.any(uni.keep & uni.opened)
+    mu_c = np.where(before.base, LAW.mu_base, LAW.mu)
+    fn1, ft1 = before.fn + uni.dfn, before.ft + uni.dft
+    assert np.all(fn1[uni.keep] >= 0)
+    stuck = uni.keep & ~uni.freed & ~uni.sliding       # the contacts with a tangential spring
+    assert np.all(np.abs(ft1[stuck]) <= mu_c[stuck] * fn1[stuck])
+    assert np.all(uni.dft[uni.freed] == 0)             # freed: tangential force held
+    np.testing.assert_array_equal(fn1[uni.opened], 0)
+    np.testing.assert_array_equal(ft1[uni.opened], 0)
+    supported = np.ones(before.n, bool)
+    supported[uni.unsupported] = False
+    # the rolling disk 0 keeps the rest state's imbalance (~7e-5 of its weight)
+    assert np.abs(balance(before, uni, dg)[supported]).max() < 1e-3 * before.mass.max() * 10
+    assert 1e-6 < uni.residual < 1e-4
+    # softer: the load does at least the bilateral work
+    f = frozen.load(before, dg)
+    assert f @ uni.dq >= (1 - 1e-9) * (f @ bi.dq) > 0
+    after = uni.after_frame(before)
+    assert np.all(after.fn >= 0)
+    assert np.all(np.isfinite(stress.increment(before, after, np.full(before.n, 1e-4))))
+
+
+def test_drop_and_free_masks_remove_exactly_their_springs():
+    before = hex_network(6, 6, seed=1)
+    full = frozen.network(before, LAW)
+    c = 7
+    mask = np.zeros(len(before.i), bool)
+    mask[c] = True
+    bn, bt = full.bn[c].toarray(), full.bt[c].toarray()
+    k_n, k_t = LAW.kn * bn.T @ bn, LAW.kt * bt.T @ bt
+    k = full.stiffness.toarray()
+    dropped = frozen.network(before, LAW, drop=mask)
+    freed = frozen.network(before, LAW, free=mask)
+    assert not dropped.keep[c] and dropped.kn[c] == 0 and dropped.kt[c] == 0
+    assert freed.keep[c] and freed.kn[c] == LAW.kn and freed.kt[c] == 0
+    tol = 1e-12 * np.abs(k).max()
+    np.testing.assert_allclose(k - frozen.stiffness(before, LAW, drop=mask).toarray(),
+                               k_n + k_t, rtol=0, atol=tol)
+    np.testing.assert_allclose(k - frozen.stiffness(before, LAW, free=mask).toarray(), k_t,
+                               rtol=0, atol=tol)
+    res = frozen.solve(before, -1.0, LAW, drop=mask)
+    assert res.dfn[c] == 0 and res.dft[c] == 0 and not res.keep[c]
+    with pytest.raises(frozen.FrozenError, match="drop must be"):
+        frozen.network(before, LAW, drop=mask[1:])
 
 
 # -- 3. NumPy twin ------------------------------------------------------------------------

@@ -33,6 +33,18 @@ Choices (all documented in :func:`solve`):
   ``"drop"`` removes the contact.
 * the prestress (geometric) stiffness, terms ~ f/L from the rotation of a loaded contact,
   is omitted: it is O(f/(kn L)) ~ 1e-3 of the elastic terms here.
+* masks ``drop`` and ``free`` (C,) remove a contact's springs, or only its tangential
+  spring, on top of these rules (a dropped contact is treated as if fn = 0: its force is
+  held, dfn = dft = 0).
+* the network is *bilateral*: a contact carries tension (fn + dfn < 0) and tangential
+  forces beyond the Coulomb cap. :func:`solve_unilateral` removes both by an active-set
+  iteration: a contact in tension is *opened* (its springs removed and its force released,
+  dfn = -fn, dft = -ft, the release applied to its disks as a load); a contact over its cap
+  (|ft + dft| > mu (fn + dfn)) is *freed* (kt -> 0, its tangential force held, dft = 0).
+  Holding ft is a stated approximation: the exact sliding law ft = mu fn would couple dft
+  to dfn, which makes K non-symmetric; a held ft keeps K symmetric positive semi-definite
+  (and the held ft of a freed contact whose fn decreases may end above mu (fn + dfn)).
+  Contacts are only opened or freed, never re-closed or re-stuck, so the iteration ends.
 
 Zero modes (singular K) are handled explicitly, never by returning a pseudo-solution:
 
@@ -53,11 +65,14 @@ Zero modes (singular K) are handled explicitly, never by returning a pseudo-solu
 Every fixed mode is counted in the result; the result's ``residual`` is
 ``||K dq - dF|| / ||dF||`` over the supported disks (rotational rows divided by the
 radius, so every row is a force), and :func:`solve` raises :class:`FrozenError` when it
-exceeds ``max_residual`` (the load drives a mechanism, or the solve failed).
+exceeds ``max_residual`` (the load drives a mechanism, or the solve failed). Opening
+contacts in :func:`solve_unilateral` can leave disks unsupported (reported as above) or
+on a mechanism (raised as above).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -70,6 +85,8 @@ from ..frame import Frame
 
 SLIDING = ("normal", "keep", "drop")
 ARMS = ("radius", "contact")
+#: the keywords of :func:`network` (the others of :func:`solve` go to the solver)
+NETWORK_KEYS = ("kn", "kt", "mu", "mu_base", "tol", "sliding", "arms", "drop", "free")
 
 
 class FrozenError(DiskpileError, ValueError):
@@ -81,9 +98,11 @@ class Network:
     """The frozen springs of a Frame (arrays over all C contacts of the Frame).
 
     Attributes:
-        keep: (C,) contacts that carry a spring (fn > 0, not dropped).
+        keep: (C,) contacts that carry a spring (fn > 0, not dropped by the sliding rule
+            nor by the ``drop`` mask).
         sliding: (C,) contacts at the Coulomb limit (whatever the treatment).
-        kn, kt: (C,) normal and tangential stiffness of each contact [N/m] (0 if not kept).
+        kn, kt: (C,) normal and tangential stiffness of each contact [N/m] (0 if not kept;
+            kt 0 also for sliding contacts under "normal" and for ``free`` contacts).
         arm_a, arm_b: (C,) arm lengths of i and j [m] (arm_b of base rows unused).
         bn, bt: (C, 3N) sparse maps q -> Delta.n and q -> Delta.t [m].
     """
@@ -110,8 +129,9 @@ class FrozenResponse:
 
     Attributes:
         du: (N, 2) displacement increments [m]; dtheta: (N,) rotations [rad].
-        dfn, dft: (C,) force increments of the Frame's contacts [N] (0 where not kept).
-        keep, sliding: (C,) masks as in :class:`Network`.
+        dfn, dft: (C,) force increments of the Frame's contacts [N] (0 where not kept,
+            -fn and -ft where ``opened``).
+        keep, sliding: (C,) masks as in :class:`Network` (``keep`` False where opened).
         n_sliding: number of sliding contacts (treated as ``sliding_mode``).
         sliding_mode: "normal", "keep" or "drop".
         unsupported: indices of disks fixed entirely (no contact or no path to the base).
@@ -121,6 +141,12 @@ class FrozenResponse:
         residual: ||K dq - dF|| / ||dF|| over the supported disks [-].
         dg: the gravity change [m/s^2]; gravity: g before [m/s^2].
         stiffness: the (3N, 3N) sparse K [N/m, N, N m].
+        opened: (C,) contacts opened by :func:`solve_unilateral` (they went into
+            tension); all False for :func:`solve` (the default, None, means that).
+        freed: (C,) contacts freed by :func:`solve_unilateral` (over their Coulomb cap:
+            kt -> 0, ft held) and not opened later; all False for :func:`solve`.
+        iterations: number of linear solves of :func:`solve_unilateral`; 0 for
+            :func:`solve`.
     """
 
     du: np.ndarray
@@ -139,6 +165,14 @@ class FrozenResponse:
     dg: float
     gravity: float
     stiffness: sp.csr_matrix = field(repr=False)
+    opened: np.ndarray | None = None
+    freed: np.ndarray | None = None
+    iterations: int = 0
+
+    def __post_init__(self):
+        for name in ("opened", "freed"):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.zeros(len(self.dfn), bool))
 
     @property
     def fixed_dofs(self) -> int:
@@ -169,8 +203,20 @@ def _law_values(law, kn, kt, mu, mu_base):
     return kn, kt, mu, float(mu_base)
 
 
+def _mask(name: str, value, c: int) -> np.ndarray:
+    """(C,) boolean mask ``value`` (None: all False), checked against C contacts."""
+    if value is None:
+        return np.zeros(c, bool)
+    m = np.asarray(value)
+    if m.shape != (c,) or m.dtype != bool:
+        raise FrozenError(f"frozen network: {name} must be a ({c},) boolean mask, got "
+                          f"{m.dtype} {m.shape}")
+    return m
+
+
 def network(frame: Frame, law=None, *, kn=None, kt=None, mu=None, mu_base=None,
-            tol: float = 1e-3, sliding: str = "normal", arms: str = "radius") -> Network:
+            tol: float = 1e-3, sliding: str = "normal", arms: str = "radius",
+            drop=None, free=None) -> Network:
     """The frozen springs of ``frame``.
 
     Args:
@@ -180,6 +226,9 @@ def network(frame: Frame, law=None, *, kn=None, kt=None, mu=None, mu_base=None,
         tol: a contact slides when |ft| >= (1 - tol) mu fn.
         sliding: "normal" (kt -> 0, default), "keep" (kt kept) or "drop" (no spring).
         arms: "radius" (engine) or "contact" (|arm_i|, |arm_j| of the Frame).
+        drop: (C,) bool, contacts that carry no spring at all (as if fn = 0); None: none.
+        free: (C,) bool, contacts without tangential spring (kt -> 0, free to slide);
+            None: none. Both apply on top of the rules above.
     """
     if sliding not in SLIDING:
         raise FrozenError(f"frozen network: sliding = {sliding!r}, expected one of {SLIDING}")
@@ -187,13 +236,14 @@ def network(frame: Frame, law=None, *, kn=None, kt=None, mu=None, mu_base=None,
         raise FrozenError(f"frozen network: arms = {arms!r}, expected one of {ARMS}")
     kn, kt, mu, mu_base = _law_values(law, kn, kt, mu, mu_base)
     n, c = frame.n, len(frame.i)
+    drop, free = _mask("drop", drop, c), _mask("free", free, c)
     base = frame.base
     mu_c = np.where(base, mu_base, mu)
     carrying = frame.fn > 0
     slide = carrying & (np.abs(frame.ft) >= (1.0 - tol) * mu_c * frame.fn)
-    keep = carrying & ~(slide & (sliding == "drop"))
+    keep = carrying & ~(slide & (sliding == "drop")) & ~drop
     kn_c = np.where(keep, kn, 0.0)
-    kt_c = np.where(keep & ~(slide & (sliding == "normal")), kt, 0.0)
+    kt_c = np.where(keep & ~(slide & (sliding == "normal")) & ~free, kt, 0.0)
     if arms == "radius":
         arm_a = frame.radius[frame.i]
         arm_b = np.where(base, 0.0, frame.radius[np.maximum(frame.j, 0)])
@@ -289,14 +339,15 @@ def _dissection(frame: Frame, keep: np.ndarray, leaf: int = 64) -> np.ndarray:
 
 def solve(frame: Frame, dg: float, law=None, *, kn=None, kt=None, mu=None, mu_base=None,
           tol: float = 1e-3, sliding: str = "normal", arms: str = "radius",
-          null_tol: float = 1e-9, pivot_tol: float = 1e-7, eps: float = 1e-10,
-          max_residual: float = 1e-6) -> FrozenResponse:
+          drop=None, free=None, null_tol: float = 1e-9, pivot_tol: float = 1e-7,
+          eps: float = 1e-10, max_residual: float = 1e-6) -> FrozenResponse:
     """Linear response of the frozen network of ``frame`` to the gravity change ``dg``.
 
     Args:
         frame: the rest state ("before"), gravity ``frame.gravity``.
         dg: g_after - g_before [m/s^2] (< 0 for a reduction).
-        law, kn, kt, mu, mu_base, tol, sliding, arms: as :func:`network`.
+        law, kn, kt, mu, mu_base, tol, sliding, arms, drop, free: as :func:`network`
+            (contacts without spring keep their force: dfn = dft = 0).
         null_tol: a per-disk block eigenvalue below null_tol * max(kn, kt) is a local
             zero mode (blocks scaled to force units: rotation dof r theta).
         pivot_tol: a factorisation pivot below pivot_tol times its diagonal entry marks a
@@ -305,13 +356,24 @@ def solve(frame: Frame, dg: float, law=None, *, kn=None, kt=None, mu=None, mu_ba
         max_residual: raise :class:`FrozenError` above this relative residual.
 
     Returns:
-        :class:`FrozenResponse`.
+        :class:`FrozenResponse` (``opened``, ``freed`` all False, ``iterations`` 0).
     """
     net = network(frame, law, kn=kn, kt=kt, mu=mu, mu_base=mu_base, tol=tol,
-                  sliding=sliding, arms=arms)
+                  sliding=sliding, arms=arms, drop=drop, free=free)
+    return _respond(frame, dg, net, sliding, null_tol=null_tol, pivot_tol=pivot_tol,
+                    eps=eps, max_residual=max_residual)
+
+
+def _respond(frame: Frame, dg: float, net: Network, sliding: str, extra=None, *,
+             null_tol: float = 1e-9, pivot_tol: float = 1e-7, eps: float = 1e-10,
+             max_residual: float = 1e-6) -> FrozenResponse:
+    """Solve K dq = load(dg) (+ ``extra``, (3N,) [N, N, N m]) on ``net`` (see
+    :func:`solve` for the keywords)."""
     n = frame.n
     k_phys = net.stiffness
     f_phys = load(frame, dg)
+    if extra is not None:
+        f_phys = f_phys + extra
     # scaled dofs z = (u_x, u_y, r theta): every row in force units, blocks comparable
     scale = np.column_stack([np.ones(n), np.ones(n), 1.0 / frame.radius]).ravel()
     s = sp.diags(scale)
@@ -405,6 +467,104 @@ def solve(frame: Frame, dg: float, law=None, *, kn=None, kt=None, mu=None, mu_ba
                           dg=float(dg), gravity=frame.gravity, stiffness=k_phys)
 
 
+def _worst_per_disk(frame: Frame, candidate: np.ndarray, violation: np.ndarray) -> np.ndarray:
+    """(C,) the candidate contacts whose ``violation`` is the largest among the candidate
+    contacts of each of their disks (one change per disk and solve: changing every
+    violating contact at once can strip a disk of a support it still needs)."""
+    n = frame.n
+    v = np.where(candidate, violation, -np.inf)
+    best = np.full(n + 1, -np.inf)
+    jj = np.where(frame.j < 0, n, frame.j)
+    np.maximum.at(best, frame.i, v)
+    np.maximum.at(best, jj, v)
+    best[n] = np.inf  # the ground never limits a base contact
+    return candidate & (v >= best[frame.i]) & ((v >= best[jj]) | frame.base)
+
+
+def solve_unilateral(frame: Frame, dg: float, law=None, *, max_iter: int = 50,
+                     **kw) -> FrozenResponse:
+    """Response of the frozen network without tension or over-cap friction (active set).
+
+    Starts from the network of :func:`solve` (the same keywords, the same sliding rule,
+    ``drop`` and ``free`` included) and repeats: solve; every kept contact in tension
+    after the increment, fn + dfn < 0, is *opened*; every other kept contact with a
+    tangential spring whose force after the increment exceeds its Coulomb cap,
+    |ft + dft| > mu_c (fn + dfn) (``mu_base`` for base contacts), is *freed*; until no
+    contact changes. The opened and freed sets only grow (a freed contact may still be
+    opened later), so at most 2C + 1 solves are needed. Contacts in the ``drop`` mask keep
+    their force (dfn = dft = 0, as in :func:`solve`); opened ones release it.
+
+    An opened contact loses both springs and its force: dfn = -fn, dft = -ft in the
+    result, so that :func:`frozen_after_frame` gives it zero force. Releasing that force,
+    balanced in the rest state, loads its disks: the load is ``load(frame, dg) -
+    sum_open (Bn^T fn - Bt^T ft)`` (the generalised force of the released contact forces,
+    torques a ft included), and force and moment balance hold with the opened contacts
+    counted at their -fn, -ft. A freed contact loses kt and *keeps its tangential force*
+    (dft = 0). This is a stated approximation, for symmetry: the exact sliding law
+    ft + dft = sign(ft) mu_c (fn + dfn) would couple dft to dfn, i.e. a non-symmetric K
+    (a non-associated slider); held, ft enters no equation and K stays symmetric positive
+    semi-definite. The held ft of a freed contact can therefore end above mu_c (fn + dfn)
+    when its fn decreases (as can that of a contact sliding in the rest state, whose kt
+    the "normal" rule already removes). Opened contacts are not re-closed, freed ones not
+    re-stuck.
+
+    Each solve changes at most one contact per disk, the most violating one (tension
+    first; the Coulomb cap only once no contact is in tension): opening every tensile
+    contact at once strips a disk whose contacts all go into tension together (e.g. one
+    on the base pressed down by a single neighbour) of the support it still needs, and on
+    the paper's piles left most networks on a mechanism. Disks left unsupported are fixed
+    (``unsupported``, and ``lost_load``, which counts the released forces on them, as for
+    :func:`solve`). A disk left on a mechanism (on one oblique contact,
+    or wedged between freed contacts) raises :class:`FrozenError`, as in :func:`solve`.
+    The released forces carry the rest state's own imbalance: where a zero mode remains
+    (a disk left on one base contact rolls), it shows as a ``residual`` of the order of
+    the rest criterion's unbalanced-force ratio, so ``max_residual`` may need raising.
+
+    Args:
+        frame: the rest state ("before").
+        dg: g_after - g_before [m/s^2].
+        law: as :func:`network`.
+        max_iter: the most linear solves; :class:`FrozenError` if contacts still change.
+        **kw: the keywords of :func:`solve`.
+
+    Returns:
+        :class:`FrozenResponse` of the last solve, ``dfn``, ``dft`` of the opened contacts
+        set to -fn, -ft, with ``opened``, ``freed`` (not opened later) and ``iterations``
+        (the number of linear solves: 1 when the bilateral answer has no contact to
+        change).
+    """
+    net_kw = {k: kw.pop(k) for k in NETWORK_KEYS if k in kw}
+    sliding = net_kw.get("sliding", "normal")
+    c = len(frame.i)
+    drop = _mask("drop", net_kw.pop("drop", None), c).copy()
+    free = _mask("free", net_kw.pop("free", None), c).copy()
+    _, _, mu, mu_base = _law_values(law, *(net_kw.get(k) for k in ("kn", "kt", "mu",
+                                                                     "mu_base")))
+    mu_c = np.where(frame.base, mu_base, mu)
+    opened, freed = np.zeros(c, bool), np.zeros(c, bool)
+    for it in range(1, max_iter + 1):
+        net = network(frame, law, drop=drop | opened, free=free | freed, **net_kw)
+        fn_o = np.where(opened, frame.fn, 0.0)
+        ft_o = np.where(opened, frame.ft, 0.0)
+        extra = net.bt.T @ ft_o - net.bn.T @ fn_o if opened.any() else None
+        res = _respond(frame, dg, net, sliding, extra, **kw)
+        fn1, ft1 = frame.fn + res.dfn, frame.ft + res.dft
+        tension = net.keep & (fn1 < 0)
+        over = net.keep & ~tension & (net.kt > 0) & (np.abs(ft1) > mu_c * fn1)
+        if not (tension.any() or over.any()):
+            break
+        opened |= _worst_per_disk(frame, tension, -fn1)
+        freed |= _worst_per_disk(frame, over & ~tension, np.abs(ft1) - mu_c * fn1) \
+            if not tension.any() else False
+    else:
+        raise FrozenError(f"frozen network: unilateral iteration still changing contacts "
+                          f"after max_iter = {max_iter} solves")
+    dfn = np.where(opened, -frame.fn, res.dfn)
+    dft = np.where(opened, -frame.ft, res.dft)
+    return dataclasses.replace(res, dfn=dfn, dft=dft, opened=opened,
+                               freed=freed & ~opened, iterations=it)
+
+
 def frozen_after_frame(before: Frame, result: FrozenResponse) -> Frame:
     """The "after" Frame predicted by the frozen network, for the stress/strain/profile
     measurements: positions ``pos + du``, forces ``fn + dfn``, ``ft + dft``, gravity
@@ -423,4 +583,4 @@ def frozen_after_frame(before: Frame, result: FrozenResponse) -> Frame:
 
 
 __all__ = ["FrozenError", "FrozenResponse", "Network", "network", "stiffness", "load",
-           "solve", "frozen_after_frame"]
+           "solve", "solve_unilateral", "frozen_after_frame"]
