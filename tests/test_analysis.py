@@ -142,3 +142,44 @@ def test_a_failed_frozen_solve_leaves_the_rest_of_the_analysis(reference, monkey
                                             "(the load drives a mechanism of the network)"}
     assert any("of the network): its predictions are NaN" in w for w in r["warnings"])
     assert math.isfinite(r["youngs_modulus_voigt"]) and len(rows) >= 5
+
+
+def test_errors_and_the_paired_comparison_with_the_frozen_network(analysed, reference,
+                                                                   small_cfg):
+    """Every headline number has a jackknife error; the paired ratios and the displacement
+    difference are what their definitions say, recomputed here from the frozen solve."""
+    import math
+
+    import numpy as np
+
+    from diskpile.frame import Frame
+    from diskpile.theory import frozen
+
+    r, _ = analysed
+    for key in ("youngs_modulus", "poisson_ratio", "C22", "C12", "strain_fluctuation_robust",
+                "youngs_modulus_frozen_network", "ratio_measured_to_frozen_network"):
+        assert math.isfinite(r[f"{key}_err"]) and r[f"{key}_err"] > 0, key
+    assert r["jackknife_columns"] == 2           # a 10 D_max wide pile: two 5 D_max columns
+    # the ratio is of the estimates before the debiasing (factors of 1 - r^2 apart), and
+    # pairing the columns cancels the noise the two fields share: its error is below the
+    # one of two independent estimates
+    e, f = r["youngs_modulus"], r["youngs_modulus_frozen_network"]
+    ratio, err = r["ratio_measured_to_frozen_network"], r["ratio_measured_to_frozen_network_err"]
+    assert ratio == pytest.approx(e / f, rel=0.1)
+    assert err < ratio * math.hypot(r["youngs_modulus_err"] / e,
+                                    r["youngs_modulus_frozen_network_err"] / f)
+    b = Frame.from_state(reference.stages["before"].state, 10.0)
+    a = Frame.from_state(reference.stages["after"].state, 9.0)
+    res = frozen.solve(b, -1.0, small_cfg.contact_law())
+    u = a.pos - b.pos
+    keep = np.ones(b.n, bool)
+    keep[res.unsupported] = False
+    want = np.linalg.norm(u[keep] - res.du[keep]) / np.linalg.norm(u[keep])
+    assert r["displacement_difference_frozen_network"] == pytest.approx(want, rel=1e-12)
+    assert 0 < r["stress_difference_frozen_network"] < 2
+    # no contact opens on this pile's 10 % reduction: the unilateral network is the
+    # bilateral one up to the contacts it frees at their Coulomb cap
+    info = r["frozen_network_unilateral"]
+    assert "error" not in info and info["opened"] == 0
+    assert r["youngs_modulus_frozen_network_unilateral"] == pytest.approx(
+        r["youngs_modulus_frozen_network"], rel=0.1)

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from matplotlib.collections import PolyCollection
 
-from diskpile.analysis import Options
+from diskpile.analysis import Options, voigt_factors
 from diskpile.cli.main import main
-from diskpile.ensemble import (MAIN_KEYS, binned_rows, elastic_piles, mean_results,
-                               run_ensemble, summarise)
+from diskpile.ensemble import (MAIN_KEYS, binned_rows, elastic_piles, mean_results, pooled,
+                               run_ensemble, summarise, voigt_decomposition)
 from diskpile.report.figures import PROFILE_FIGURES, fig_poisson
 
 from conftest import SMALL
@@ -38,16 +38,26 @@ def test_results_json(ensemble):
     assert_config_and_version(stored)
     for key in MAIN_KEYS:
         s = stored[key]
-        assert set(s) == {"mean", "std", "n"}, key
+        assert set(s) - {"err_rms"} == {"mean", "std", "sem", "n"}, key
+        vals = [stored["piles"][str(seed)][key] for seed in SEEDS]
+        if not all(math.isfinite(v) for v in vals):
+            # e.g. a unilateral network that a small pile's load turns into a mechanism:
+            # its NaN is not counted, and one pile has no sem
+            assert s["n"] == sum(math.isfinite(v) for v in vals), key
+            assert s["n"] == 2 or s["sem"] is None, key
+            continue
         assert s["n"] == 2, key
         assert math.isfinite(s["mean"]) and math.isfinite(s["std"]) and s["std"] >= 0, key
-        vals = [stored["piles"][str(seed)][key] for seed in SEEDS]
         assert s["mean"] == pytest.approx(sum(vals) / 2)
         assert s["std"] == pytest.approx(abs(vals[0] - vals[1]) / math.sqrt(2))
+        assert s["sem"] == pytest.approx(s["std"] / math.sqrt(2))
+        if f"{key}_err" in stored["piles"]["3"]:
+            errs = [stored["piles"][str(seed)][f"{key}_err"] for seed in SEEDS]
+            assert s["err_rms"] == pytest.approx(math.sqrt((errs[0] ** 2 + errs[1] ** 2) / 2))
     assert stored["piles"]["3"] != stored["piles"]["4"]
     assert stored["piles"]["3"]["area_fraction"] != stored["piles"]["4"]["area_fraction"]
     report = (out / "report.md").read_text()
-    assert "| quantity | paper | mean +- std (n) |" in report
+    assert "| quantity | paper | mean +- sem (n) | std between piles |" in report
     assert all(f"`{key}`" in report for key in MAIN_KEYS)
     for seed in SEEDS:
         assert (out / f"seed_{seed}" / "run.h5").exists()
@@ -59,9 +69,9 @@ def test_results_json_keys(ensemble):
     stored = json.loads((out / "results.json").read_text())
     for key in RESULTS_KEYS:
         s = stored[key]
-        assert set(s) == {"mean", "std", "n"} and s["n"] == 2, key
+        assert set(s) - {"err_rms"} == {"mean", "std", "sem", "n"} and s["n"] == 2, key
         assert math.isfinite(s["mean"]) and math.isfinite(s["std"]), key
-    assert stored["n_disks"] == {"mean": 60.0, "std": 0.0, "n": 2}
+    assert stored["n_disks"] == {"mean": 60.0, "std": 0.0, "sem": 0.0, "n": 2}
     for seed in SEEDS:
         assert_config_and_version(stored["piles"][str(seed)])
 
@@ -99,7 +109,7 @@ def test_ensemble_figures_and_report(ensemble):
     assert_report_html_valid(out, PROFILE_FIGURES)
     md = (out / "report.md").read_text()
     html = (out / "report.html").read_text()
-    assert "| quantity | paper | mean +- std (n) |" in md and "<table>" in html
+    assert "| quantity | paper | mean +- sem (n) | std between piles |" in md and "<table>" in html
     for name in PROFILE_FIGURES:
         assert f"](figures/{name}.png)" in md
         assert f"alt='{name}'" in html
@@ -119,8 +129,8 @@ def test_rerun_reuses_finished_piles(ensemble, small_cfg):
     t0 = time.perf_counter()
     again = run_ensemble(small_cfg, out, SEEDS, jobs=1, options=OPTIONS)
     assert time.perf_counter() - t0 < 15
-    assert again["piles"] == summary["piles"]
-    assert json.loads((out / "results.json").read_text())["piles"] == summary["piles"]
+    assert same(again["piles"], summary["piles"])
+    assert same(json.loads((out / "results.json").read_text())["piles"], summary["piles"])
     assert {s: (out / f"seed_{s}" / "run.h5").stat().st_mtime_ns for s in SEEDS} == mtimes
 
 
@@ -131,7 +141,13 @@ def test_single_pile_has_zero_std(ensemble, small_cfg, tmp_path):
     (tmp_path / "seed_3" / "run.h5").write_bytes((out / "seed_3" / "run.h5").read_bytes())
     one = run_ensemble(small_cfg, tmp_path, [3], options=OPTIONS, report=False)
     assert one["area_fraction"] == {"mean": summary["piles"]["3"]["area_fraction"],
-                                    "std": 0.0, "n": 1}
+                                    "std": 0.0, "sem": None, "n": 1}
+    # one elastic pile: the sem is undefined, said in one line, and no table cell is NaN
+    report = (tmp_path / "report.md").read_text()
+    assert report.count("sem undefined: 1 elastic pile (an ensemble needs 2).") == 1
+    table = [line for line in report.splitlines() if line.startswith("| `")]
+    assert table and all("nan" not in line.lower() for line in table)
+    assert "0.8 (n = 1, sem undefined)" in report or "(n = 1, sem undefined)" in report
 
 
 def test_bad_arguments(small_cfg, tmp_path):
@@ -147,7 +163,12 @@ def test_cli(ensemble, capsys):
                  "--slice-dmax", "0.75", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     assert "report.md" in printed and "poisson_ratio_frozen_network" in printed
-    assert json.loads((out / "results.json").read_text())["piles"] == summary["piles"]
+    assert same(json.loads((out / "results.json").read_text())["piles"], summary["piles"])
+
+
+def same(a, b) -> bool:
+    """Equal as JSON (NaN equal to NaN)."""
+    return json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
 
 
 def test_cli_zero_seeds(tmp_path, capsys):
@@ -170,3 +191,40 @@ def test_partly_plastic_piles_are_left_out_of_the_statistics():
     # all plastic: nothing better to average, all kept
     kept, excluded = elastic_piles({5: piles[5]})
     assert len(kept) == 1 and excluded == {}
+
+
+def test_pooled_moduli_from_the_mean_compliance():
+    """C22 = 1 / <S> and E' = (1 - <nu>^2) C22, with delta-method sems; the mean of 1 / S
+    over noisy piles is biased high by ~cv^2, the pooled value is not."""
+    rng = np.random.default_rng(7)
+    s = 1e-4 * (1 + 0.25 * rng.standard_normal(400))
+    nu = 0.4 + 0.05 * rng.standard_normal(400)
+    piles = [{"compliance_22": a, "poisson_ratio": b} for a, b in zip(s, nu)]
+    p = pooled(piles)
+    assert p["C22"]["value"] == pytest.approx(1 / s.mean())
+    assert p["C22"]["sem"] == pytest.approx(1 / s.mean() * s.std(ddof=1) / 20 / s.mean())
+    assert p["youngs_modulus"]["value"] == pytest.approx((1 - nu.mean() ** 2) / s.mean())
+    assert abs(p["C22"]["value"] / 1e4 - 1) < 3 * p["C22"]["sem"] / 1e4
+    assert np.mean(1 / s) / 1e4 - 1 > 0.04          # the naive mean of the ratios
+    one = pooled(piles[:1])
+    assert one["C22"]["sem"] is None and one["youngs_modulus"]["n"] == 1
+    assert pooled([{"area_fraction": 0.8}]) == {}
+
+
+def test_voigt_decomposition_multiplies_back():
+    piles = [{"ratio_voigt_to_measured": 2.0, "ratio_measured_to_frozen_network": 0.8,
+              "ratio_measured_to_frozen_network_unilateral": 0.9},
+             {"ratio_voigt_to_measured": 1.5, "ratio_measured_to_frozen_network": 1.0,
+              "ratio_measured_to_frozen_network_unilateral": 0.95},
+             {"ratio_voigt_to_measured": 1.5, "ratio_measured_to_frozen_network": float("nan"),
+              "ratio_measured_to_frozen_network_unilateral": 0.95}]
+    f = voigt_factors(piles[0])
+    assert f["voigt_to_frozen_network"] == pytest.approx(1.6)
+    assert f["frozen_network_to_unilateral"] == pytest.approx(0.9 / 0.8)
+    assert f["unilateral_to_measured"] == pytest.approx(1 / 0.9)
+    assert math.prod(f.values()) == pytest.approx(2.0)
+    assert voigt_factors(piles[2]) is None
+    d = voigt_decomposition(piles)
+    assert d["voigt_to_frozen_network"]["n"] == 2
+    shares = sum(d[f"share_{k}"]["mean"] for k in f)
+    assert shares == pytest.approx(1.0)

@@ -37,7 +37,10 @@ RESULTS_KEYS = ("n_disks", "area_fraction", "contacts_per_disk", "slope_dsigma11
                 "youngs_modulus_voigt_paper_formula", "poisson_ratio_uniform_stress",
                 "youngs_modulus_uniform_stress", "poisson_ratio_frozen_network",
                 "youngs_modulus_frozen_network", "ratio_voigt_to_measured", "rattlers",
-                "wall_time_s")
+                "wall_time_s", "youngs_modulus_err", "poisson_ratio_err", "C22_err",
+                "C12_err", "youngs_modulus_fig4_slope", "strain_fluctuation_robust",
+                "ratio_measured_to_frozen_network", "ratio_measured_to_frozen_network_err",
+                "displacement_difference_frozen_network", "stress_difference_frozen_network")
 
 
 def is_finite_number(v) -> bool:
@@ -280,3 +283,28 @@ def test_density_figure_draws_the_slice_deviations(report):
         np.testing.assert_allclose(line.get_ydata(), want, rtol=1e-12)
     # the coarse-grained slabs carry the weight above in every interior slice
     assert np.all(np.abs(lines[1].get_ydata()) < 2)
+
+
+def test_values_are_printed_with_their_error():
+    from diskpile.report.page import value_error
+
+    assert value_error(8812.0, 612.0) == "8.8e3 +- 0.6e3"
+    assert value_error(0.412, 0.043) == "0.41 +- 0.04"
+    assert value_error(0.99, 0.031) == "0.99 +- 0.03"
+    assert value_error(0.5, 0.15) == "0.50 +- 0.15"       # a leading 1: two digits
+    assert value_error(12345.0, 1500.0) == "1.23e4 +- 0.15e4"
+    assert value_error(-7.2e-6, 1.4e-6) == "-7.2e-6 +- 1.4e-6"
+    assert value_error(5.0, None) == "5" and value_error(5.0, float("nan")) == "5"
+    assert value_error(float("nan"), 1.0) == "nan"
+
+
+def test_the_report_prints_the_primary_estimate_with_its_error(tmp_path, reference):
+    from diskpile.report.page import value_error
+
+    paths = write_report(reference.path, tmp_path, Options(0.75, 0.75, 0.75))
+    r = json.loads(paths["results"].read_text())
+    md = paths["markdown"].read_text()
+    want = value_error(r["youngs_modulus"], r["youngs_modulus_err"])
+    assert f"E' = (1 - nu^2) C22 = {want}" in md
+    assert f"| {want} |" in md
+    assert "jackknife over 2 columns" in md

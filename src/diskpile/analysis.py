@@ -24,6 +24,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,7 +33,7 @@ import numpy as np
 from .config import RunConfig, loads
 from .frame import Frame
 from .io import Run, load_run
-from .measure import fabric, profiles, strain, stress
+from .measure import elastic, fabric, profiles, strain, stress
 from .measure.tessellation import Tessellation
 from .theory import frozen, moduli
 
@@ -78,6 +79,7 @@ class _Geometry:
     d_max: float
     stress_unit: float
     options: Options
+    columns: int            # jackknife columns (measure.elastic.column_count)
 
 
 def increments(before: Frame, after: Frame, tess: Tessellation):
@@ -92,9 +94,22 @@ def increments(before: Frame, after: Frame, tess: Tessellation):
     return u, stress.increment(before, after, tess.area), strain.delaunay_gradient(tess, u)
 
 
-def _measure(before: Frame, after: Frame, geo: _Geometry) -> tuple[dict, list]:
+@dataclass(frozen=True)
+class _Raw:
+    """What a paired comparison of two measurements needs: the estimates before the
+    debiasing and their column replicates (measure.elastic), the per-disk displacement
+    (N, 2) [m] and stress increments (N, 2, 2) [N/m]."""
+
+    full: dict
+    loo: list
+    u: np.ndarray
+    dsig: np.ndarray
+
+
+def _measure(before: Frame, after: Frame, geo: _Geometry) -> tuple[dict, list, _Raw]:
     """Increments, slice profiles, interior fits and elastic constants of one frame pair
-    (the DEM's "after", or a prediction of it); returns (numbers, per-slice rows)."""
+    (the DEM's "after", or a prediction of it); returns (numbers, per-slice rows, the raw
+    estimates for paired comparisons)."""
     tess, d_max, unit, options = geo.tess, geo.d_max, geo.stress_unit, geo.options
     y = before.pos[:, 1]
     u, dsig, primary = increments(before, after, tess)
@@ -163,15 +178,23 @@ def _measure(before: Frame, after: Frame, geo: _Geometry) -> tuple[dict, list]:
     fits["dsigma22_cg"] = _fit(yi, cg[interior, 1, 1] / unit)
     fits["dsigma11_cg"] = _fit(yi, cg[interior, 0, 0] / unit)
     fits["C22_cg"] = _fit(e_sl["delaunay"][interior], cg[interior, 1, 1] / unit)
-    nu = fits["dsigma11"]["slope"] / fits["dsigma22"]["slope"]
     nu_cg = fits["dsigma11_cg"]["slope"] / fits["dsigma22_cg"]["slope"]
-    C22 = fits["C22"]["slope"]
+    # the estimators (measure.elastic) on a dense slice grid, with jackknife errors
+    n_grid = int(slice_ids(sl).max()) + 1
+    interior_grid = np.zeros(n_grid, bool)
+    interior_grid[slice_ids(sl)[interior]] = True
+    f = elastic.Fields(y=y, stress=np.stack([dsig[:, 0, 0], dsig[:, 1, 1]], 1) / unit,
+                       cell_area=tess.area, e22=e22["delaunay"], mesh_area=tess.mesh_area,
+                       uy=u[:, 1], inner=geo.inner, slice_width=width,
+                       interior=interior_grid, d_max=d_max)
+    full, loo = elastic.replicates(f, before.pos[:, 0], before.width, geo.columns)
+    err = elastic.jackknife(loo, full)
+    est = elastic.debias(full, err)
 
     def worst(value, ref):
         return float(np.max(np.abs(value[interior] / ref[interior] - 1.0)))
 
-    numbers = {"poisson_ratio": nu, "C22": C22, "C12": fits["C12"]["slope"],
-               "youngs_modulus": (1 - nu**2) * C22,
+    numbers = {**est, **{f"{k}_err": v for k, v in err.items()},
                "poisson_ratio_coarse_grained": nu_cg,
                "youngs_modulus_coarse_grained": (1 - nu_cg**2) * fits["C22_cg"]["slope"],
                # the largest |slice / reference - 1| over the interior slices
@@ -179,7 +202,7 @@ def _measure(before: Frame, after: Frame, geo: _Geometry) -> tuple[dict, list]:
                "slice_deviation_dsigma22_cg_to_weight": worst(cg[:, 1, 1], weight),
                "slice_deviation_dsigma22_cg_to_continuum": worst(cg[:, 1, 1], continuum),
                "slice_deviation_weight_to_continuum": worst(weight, continuum),
-               "strain_fluctuation": float(np.nanmean(fluct[interior])), "fits": fits}
+               "fits": fits}
     rows = []
     for s in range(len(sl.centre)):
         nu_s = sl.value[s, 0] / sl.value[s, 1]
@@ -197,24 +220,75 @@ def _measure(before: Frame, after: Frame, geo: _Geometry) -> tuple[dict, list]:
                      "youngs_modulus": (1 - nu_s**2) * sl.value[s, 1] / unit
                      / e_sl["delaunay"][s],
                      "strain_fluctuation": fluct[s]})
-    return numbers, rows
+    return numbers, rows, _Raw(full, loo, u, dsig)
 
 
-def _frozen(before: Frame, dg: float, law, geo: _Geometry) -> tuple[dict, dict]:
-    """The frozen network's prediction measured as the DEM's increments, and its solve's
-    facts; when the load drives a mechanism of the network (the solve raises), NaN
-    predictions and the solver's one-line reason under "error"."""
+#: the largest relative residual accepted of the unilateral network's solve
+UNILATERAL_RESIDUAL = 1e-3
+
+#: the numbers of a prediction that the results report (with their ``_err``)
+PREDICTED = ("poisson_ratio", "youngs_modulus", "C22", "C12", "strain_fluctuation",
+             "strain_fluctuation_robust")
+#: the constants compared pile by pile with a prediction (ratio measured / predicted)
+PAIRED = ("youngs_modulus", "poisson_ratio", "C22", "C12")
+
+
+def _predicted(before: Frame, solve, geo: _Geometry, dem: _Raw) -> tuple[dict, dict]:
+    """A frozen network's prediction (``solve()`` -> :class:`frozen.FrozenResponse`)
+    measured as the DEM's increments and compared with the DEM pile by pile.
+
+    Returns:
+        (numbers: :data:`PREDICTED` with ``_err``, ``ratio_measured_to`` {key: ratio}
+        and ``ratio_measured_to_err``, ``displacement_difference`` and
+        ``stress_difference`` (||DEM - prediction|| / ||DEM|| over the disks the
+        prediction supports, per-disk displacements and Frobenius norms of the per-disk
+        stress increments); facts of the solve). When the load drives a mechanism of
+        the network (the solve raises) the numbers are NaN and the solver's one-line
+        reason is under "error".
+    """
+    nan = float("nan")
     try:
-        res = frozen.solve(before, dg, law)
-    except frozen.FrozenError as err:
-        nan = float("nan")
-        return ({k: nan for k in ("poisson_ratio", "youngs_modulus", "C22", "C12",
-                                  "strain_fluctuation")} | {"fits": {}}, {"error": str(err)})
-    frz, _ = _measure(before, frozen.frozen_after_frame(before, res), geo)
-    return frz, {"n_sliding": int(res.n_sliding), "unsupported": int(np.size(res.unsupported)),
-                 "local_modes": int(res.local_modes),
-                 "collective_modes": int(res.collective_modes),
-                 "residual": float(res.residual), "fits": frz["fits"]}
+        res = solve()
+    except frozen.FrozenError as e:
+        blank = {k: nan for k in PREDICTED} | {f"{k}_err": nan for k in PREDICTED}
+        return blank | {"ratio_measured_to": {k: nan for k in PAIRED},
+                        "ratio_measured_to_err": {k: nan for k in PAIRED},
+                        "displacement_difference": nan, "stress_difference": nan,
+                        "fits": {}}, {"error": str(e)}
+    frz, _, raw = _measure(before, frozen.frozen_after_frame(before, res), geo)
+    # paired ratios: the same columns left out of both, so their common noise cancels
+    ratio = {k: dem.full[k] / raw.full[k] for k in PAIRED}
+    loo = [{k: a[k] / b[k] for k in PAIRED} for a, b in zip(dem.loo, raw.loo)]
+    sup = np.ones(before.n, bool)
+    sup[res.unsupported] = False
+    numbers = {k: frz[k] for k in PREDICTED} | {f"{k}_err": frz[f"{k}_err"] for k in PREDICTED}
+    numbers |= {
+        "ratio_measured_to": ratio, "ratio_measured_to_err": elastic.jackknife(loo, ratio),
+        "displacement_difference": float(np.linalg.norm(dem.u[sup] - raw.u[sup])
+                                         / np.linalg.norm(dem.u[sup])),
+        "stress_difference": float(np.linalg.norm(dem.dsig[sup] - raw.dsig[sup])
+                                   / np.linalg.norm(dem.dsig[sup])),
+        "fits": frz["fits"]}
+    return numbers, {"n_sliding": int(res.n_sliding),
+                     "unsupported": int(np.size(res.unsupported)),
+                     "local_modes": int(res.local_modes),
+                     "collective_modes": int(res.collective_modes),
+                     "opened": int(np.sum(res.opened)), "freed": int(np.sum(res.freed)),
+                     "iterations": int(res.iterations),
+                     "residual": float(res.residual), "fits": frz["fits"]}
+
+
+def _prediction_keys(name: str, numbers: dict) -> dict:
+    """The results keys of one prediction (:func:`_predicted`) named ``name``."""
+    out = {f"{k}_{name}": numbers[k] for k in PREDICTED}
+    out |= {f"{k}_{name}_err": numbers[f"{k}_err"] for k in PREDICTED}
+    for k in PAIRED:
+        tail = "" if k == "youngs_modulus" else f"_{k}"
+        out[f"ratio_measured_to_{name}{tail}"] = numbers["ratio_measured_to"][k]
+        out[f"ratio_measured_to_{name}{tail}_err"] = numbers["ratio_measured_to_err"][k]
+    out[f"displacement_difference_{name}"] = numbers["displacement_difference"]
+    out[f"stress_difference_{name}"] = numbers["stress_difference"]
+    return out
 
 
 def contact_changes(before: Frame, after: Frame, mu: float, mu_base: float) -> dict:
@@ -261,10 +335,16 @@ def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, 
         if inner.any() else gamma
     rho_in = cfg.particles.areal_density * gamma_in
     h_mass = float(before.mass.sum() / (rho_in * before.width))
-    geo = _Geometry(tess, h, gamma, inner, rho_in, h_mass, d_max, stress_unit, options)
-    dem, rows = _measure(before, after, geo)
+    geo = _Geometry(tess, h, gamma, inner, rho_in, h_mass, d_max, stress_unit, options,
+                    elastic.column_count(before.width / d_max))
+    dem, rows, raw = _measure(before, after, geo)
     dg = g_a - g_b
-    frz, frozen_info = _frozen(before, dg, law, geo)
+    frz, frozen_info = _predicted(before, lambda: frozen.solve(before, dg, law), geo, raw)
+    # the unilateral network releases the forces of opened contacts, which carry the rest
+    # state's own imbalance (the rest criterion's ~1e-4): its residual is of that order
+    uni, uni_info = _predicted(
+        before, lambda: frozen.solve_unilateral(before, dg, law, max_residual=UNILATERAL_RESIDUAL),
+        geo, raw)
     fits = dem["fits"]
     nu, C22, E = dem["poisson_ratio"], dem["C22"], dem["youngs_modulus"]
 
@@ -304,24 +384,25 @@ def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, 
         "poisson_ratio_coarse_grained": dem["poisson_ratio_coarse_grained"],
         "youngs_modulus_coarse_grained": dem["youngs_modulus_coarse_grained"],
         **{k: v for k, v in dem.items() if k.startswith("slice_deviation_")},
-        "poisson_ratio": nu,
-        "C22": C22, "C12": dem["C12"],
-        "youngs_modulus": E, "youngs_modulus_si": E * stress_unit,
-        "strain_fluctuation": dem["strain_fluctuation"],
-        "poisson_ratio_frozen_network": frz["poisson_ratio"],
-        "youngs_modulus_frozen_network": frz["youngs_modulus"],
-        "C22_frozen_network": frz["C22"], "C12_frozen_network": frz["C12"],
-        "strain_fluctuation_frozen_network": frz["strain_fluctuation"],
+        **{k: v for k, v in dem.items() if k in elastic.KEYS or k[:-4] in elastic.KEYS},
+        "jackknife_columns": geo.columns,
+        "youngs_modulus_si": E * stress_unit, "youngs_modulus_si_err": dem["youngs_modulus_err"]
+        * stress_unit,
+        **_prediction_keys("frozen_network", frz),
+        **_prediction_keys("frozen_network_unilateral", uni),
         "ratio_frozen_network_to_measured": frz["youngs_modulus"] / E,
         "frozen_network": frozen_info,
+        "frozen_network_unilateral": uni_info,
         "poisson_ratio_voigt": th["voigt"].nu, "youngs_modulus_voigt": th["voigt"].E,
         "youngs_modulus_voigt_paper_formula": th["voigt_paper_formula"].E,
         "poisson_ratio_voigt_paper_formula": th["voigt_paper_formula"].nu,
         "poisson_ratio_uniform_stress": th["uniform_stress"].nu,
         "youngs_modulus_uniform_stress": th["uniform_stress"].E,
-        "C22_voigt_anisotropic": float(cv[1, 1, 1, 1]), "C12_voigt_anisotropic": float(cv[0, 0, 1, 1]),
+        "C22_voigt_anisotropic": float(cv[1, 1, 1, 1]),
+        "C12_voigt_anisotropic": float(cv[0, 0, 1, 1]),
         "C22_voigt": th["voigt"].M, "C12_voigt": th["voigt"].lam,
         "ratio_voigt_to_measured": th["voigt"].E / E,
+        "ratio_voigt_to_measured_err": th["voigt"].E / E * dem["youngs_modulus_err"] / E,
         "ratio_voigt_paper_formula_to_measured": th["voigt_paper_formula"].E / E,
         "X": X,
         "rattlers": int(struct.contacts.n_rattlers),
@@ -344,7 +425,9 @@ def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, 
         f"response not elastic: {results['opened']} contacts opened, {results['closed']} "
         f"closed, {results['sliding_after']} slid (of {results['contacts_before']}); the "
         "elastic constants are fitted to a partly plastic response"]) + (
-        [f"{frozen_info['error']}: its predictions are NaN"] if "error" in frozen_info else [])
+        [f"{frozen_info['error']}: its predictions are NaN"] if "error" in frozen_info else []) \
+        + ([f"unilateral {uni_info['error']}: its predictions are NaN"]
+           if "error" in uni_info else [])
     results["si"] = {
         "slope_dsigma11_N_per_m2": results["slope_dsigma11"] * stress_slope,
         "slope_dsigma22_N_per_m2": results["slope_dsigma22"] * stress_slope,
@@ -364,6 +447,25 @@ def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, 
                                                "lambda": frz["C12"]})]
         + [(k, v.as_dict()) for k, v in th.items()]}
     return results, rows
+
+
+#: the factors of the Voigt overestimate, Voigt / DEM = (Voigt / frozen network) x
+#: (frozen / unilateral network) x (unilateral network / DEM)
+FACTORS = ("voigt_to_frozen_network", "frozen_network_to_unilateral", "unilateral_to_measured")
+
+
+def voigt_factors(p: dict) -> dict[str, float] | None:
+    """The three factors of one pile's (``results``) Voigt / measured E' (:data:`FACTORS`) from its
+    paired ratios, or None where one of them is missing or not finite."""
+    try:
+        vd = float(p["ratio_voigt_to_measured"])
+        df = float(p["ratio_measured_to_frozen_network"])
+        du = float(p["ratio_measured_to_frozen_network_unilateral"])
+    except (KeyError, TypeError, ValueError):
+        return None
+    if not all(math.isfinite(x) and x > 0 for x in (vd, df, du)):
+        return None
+    return dict(zip(FACTORS, (vd * df, du / df, 1.0 / du)))
 
 
 def slices_csv(rows: list) -> str:

@@ -1,4 +1,4 @@
-"""An ensemble of piles: the paper's protocol for several seeds, with mean +- std.
+"""An ensemble of piles: the paper's protocol for several seeds, with mean +- sem.
 
 ``run_ensemble(cfg, out, seeds)`` runs one pile per seed into ``out/seed_<s>/run.h5``
 (resumable and reused like a single ``diskpile run``), analyses each, writes each pile's
@@ -21,19 +21,24 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .analysis import Options, slices_csv
+from .analysis import FACTORS, Options, slices_csv, voigt_factors
 from .config import RunConfig
 from .io import atomic_write_text
 
-__all__ = ["MAIN_KEYS", "binned_rows", "elastic_piles", "mean_results", "paper_value",
-           "run_ensemble", "seed_folder", "summarise"]
+__all__ = ["MAIN_KEYS", "binned_rows", "elastic_piles", "mean_results", "mean_sem",
+           "paper_value", "pooled", "run_ensemble", "seed_folder", "summarise", "table",
+           "voigt_decomposition"]
 
 #: the quantities of the ensemble's report table, in order
 MAIN_KEYS = ("area_fraction", "contacts_per_disk", "slope_dsigma11", "slope_dsigma22",
              "slope_dE22", "slope_dE22_paper_formula", "poisson_ratio", "C22", "C12",
-             "youngs_modulus", "strain_fluctuation", "youngs_modulus_voigt",
+             "youngs_modulus", "youngs_modulus_fig4_slope", "strain_fluctuation",
+             "strain_fluctuation_robust", "youngs_modulus_voigt",
              "youngs_modulus_voigt_paper_formula", "youngs_modulus_frozen_network",
-             "poisson_ratio_frozen_network")
+             "poisson_ratio_frozen_network", "youngs_modulus_frozen_network_unilateral",
+             "ratio_measured_to_frozen_network", "ratio_measured_to_frozen_network_unilateral",
+             "ratio_voigt_to_measured", "displacement_difference_frozen_network",
+             "displacement_difference_frozen_network_unilateral")
 
 _PAPER_FORMULA = "_paper_formula"
 
@@ -123,8 +128,11 @@ def elastic_piles(piles: dict[int, dict]) -> tuple[list[dict], dict[str, str]]:
 
 
 def summarise(piles: list[dict]) -> dict[str, dict]:
-    """{key: {"mean", "std" (ddof=1; 0 for one pile), "n"}} of every numeric top-level key
-    of the per-pile results (n counts the finite values)."""
+    """{key: {"mean", "std" (ddof=1; 0 for one pile), "sem" (std / sqrt(n); None, i.e.
+    undefined, below 2 piles), "n"}} of every numeric top-level key of the per-pile
+    results (n counts the finite values). A key whose piles carry a standard error
+    ``<key>_err`` also gets "err_rms", the root mean square of the piles' own errors:
+    with calibrated errors it matches "std" (docs/precision.md)."""
     keys = [k for k, v in piles[0].items() if _is_number(v)]
     out = {}
     for k in keys:
@@ -133,7 +141,69 @@ def summarise(piles: list[dict]) -> dict[str, dict]:
         n = len(vals)
         mean = float(vals.mean()) if n else float("nan")
         std = float(vals.std(ddof=1)) if n > 1 else (0.0 if n == 1 else float("nan"))
-        out[k] = {"mean": mean, "std": std, "n": n}
+        out[k] = {"mean": mean, "std": std, "sem": std / math.sqrt(n) if n > 1 else None,
+                  "n": n}
+        errs = np.array([float(p[f"{k}_err"]) for p in piles
+                         if _is_number(p.get(f"{k}_err"))], float)
+        errs = errs[np.isfinite(errs)]
+        if len(errs):
+            out[k]["err_rms"] = float(np.sqrt(np.mean(errs**2)))
+    return out
+
+
+def pooled(piles: list[dict]) -> dict[str, dict]:
+    """The ensemble's moduli from its mean compliance: C22 = 1 / <S>, E' = (1 - <nu>^2) C22,
+    S = ``compliance_22`` of each pile. S is linear in the strain noise, so <S> is
+    unbiased and 1 / <S> carries a bias of only sem(S)^2 / <S>^2 (the ensemble's, not one
+    pile's); the mean of the piles' own (debiased) moduli should agree within the sems.
+
+    Returns:
+        {"C22": {"value", "sem", "n"}, "youngs_modulus": {...}}: sem by the delta method
+        from the sems of <S> and <nu> (None, i.e. undefined, below 2 piles); {} when the
+        piles carry no compliance.
+    """
+    s = np.array([float(p["compliance_22"]) for p in piles if _is_number(p.get("compliance_22"))
+                  and _is_number(p.get("poisson_ratio"))])
+    nu = np.array([float(p["poisson_ratio"]) for p in piles
+                   if _is_number(p.get("compliance_22")) and _is_number(p.get("poisson_ratio"))])
+    keep = np.isfinite(s) & np.isfinite(nu)
+    s, nu = s[keep], nu[keep]
+    n = len(s)
+    if n == 0:
+        return {}
+    c22 = 1.0 / s.mean()
+    factor = 1.0 - nu.mean() ** 2
+    if n < 2:
+        return {"C22": {"value": c22, "sem": None, "n": n},
+                "youngs_modulus": {"value": factor * c22, "sem": None, "n": n}}
+    sem_s, sem_nu = s.std(ddof=1) / math.sqrt(n), nu.std(ddof=1) / math.sqrt(n)
+    # E = (1 - nu^2) / S: relative errors of S and of (1 - nu^2) combined with their
+    # covariance over the piles
+    cov = np.cov(s, nu)[0, 1] / n
+    de_ds, de_dnu = -factor / s.mean() ** 2, -2 * nu.mean() / s.mean()
+    var_e = de_ds**2 * sem_s**2 + de_dnu**2 * sem_nu**2 + 2 * de_ds * de_dnu * cov
+    return {"C22": {"value": c22, "sem": c22 * sem_s / s.mean(), "n": n},
+            "youngs_modulus": {"value": factor * c22, "sem": float(math.sqrt(max(var_e, 0.0))),
+                               "n": n}}
+
+
+def voigt_decomposition(piles: list[dict]) -> dict:
+    """How much of the Voigt overestimate of E' is non-affine relaxation of the bonded
+    network, contact opening and sliding, and the rest, over the piles that have all three
+    paired ratios: {factor: {"mean", "sem", "n"}} of each factor of :data:`FACTORS` and
+    "share_<factor>" of its share of log(Voigt / measured), mean over the piles (sem None
+    below 2 piles)."""
+    rows = [f for f in map(voigt_factors, piles) if f is not None]
+    out: dict = {}
+    if not rows:
+        return out
+    n = len(rows)
+    logs = {k: np.log([r[k] for r in rows]) for k in FACTORS}
+    total = sum(logs.values())
+    for k in FACTORS:
+        for name, v in ((k, np.exp(logs[k])), (f"share_{k}", logs[k] / total)):
+            out[name] = {"mean": float(v.mean()),
+                         "sem": float(v.std(ddof=1) / math.sqrt(n)) if n > 1 else None, "n": n}
     return out
 
 
@@ -183,26 +253,56 @@ def _fmt(v) -> str:
     return "nan" if not math.isfinite(v) else f"{v:.4g}"
 
 
-def table(stats: dict) -> list[tuple[str, str, str]]:
-    """(quantity, paper, "mean +- std (n)") of each of :data:`MAIN_KEYS`."""
+def mean_sem(s: dict | None) -> str:
+    """"mean +- sem (n)" of one :func:`summarise` entry; "mean (n = 1, sem undefined)"
+    below 2 piles; "-" for a missing key."""
+    if s is None:
+        return "-"
+    if s.get("sem") is None:
+        return f"{_fmt(s['mean'])} (n = {s['n']}, sem undefined)"
+    return f"{_fmt(s['mean'])} +- {_fmt(s['sem'])} ({s['n']})"
+
+
+def table(stats: dict) -> list[tuple[str, str, str, str]]:
+    """(quantity, paper, "mean +- sem (n)", std between piles) of each of
+    :data:`MAIN_KEYS`."""
     rows = []
     for k in MAIN_KEYS:
         s = stats.get(k)
-        ours = "-" if s is None else f"{_fmt(s['mean'])} +- {_fmt(s['std'])} ({s['n']})"
-        rows.append((k, _fmt(paper_value(k)), ours))
+        rows.append((k, _fmt(paper_value(k)), mean_sem(s), "-" if s is None else _fmt(s["std"])))
     return rows
 
 
-_HEADER = ["quantity", "paper", "mean +- std (n)"]
+_HEADER = ["quantity", "paper", "mean +- sem (n)", "std between piles"]
 
 
 def _intro(summary: dict) -> list[str]:
     """The report's opening sentences (and the piles not at rest)."""
+    from .report.page import value_error
+
     seeds = ", ".join(str(s) for s in summary["seeds"])
     out = [f"{len(summary['seeds'])} piles (seeds {seeds}); diskpile {summary['version']}. "
-           f"Mean +- sample standard deviation (ddof=1) over the piles, n = number of "
-           f"piles with a finite value. Units as in each pile's report "
+           f"Mean +- standard error of the mean (sem = std / sqrt(n), std with ddof=1) "
+           f"over the piles, n = number of piles with a finite value; the last column is "
+           f"the standard deviation between piles. Units as in each pile's report "
            f"(seed_<s>/report/report.md)."]
+    kept = len(summary["seeds"]) - len(summary.get("excluded", {}))
+    if kept < 2:
+        out.append(f"sem undefined: {kept} elastic pile (an ensemble needs 2).")
+    dec = summary.get("voigt_decomposition", {})
+    if dec and dec[FACTORS[0]]["sem"] is not None:
+        f = [value_error(dec[k]["mean"], dec[k]["sem"]) for k in FACTORS]
+        sh = [value_error(100 * dec[f"share_{k}"]["mean"], 100 * dec[f"share_{k}"]["sem"])
+              for k in FACTORS]
+        out.append(f"Voigt / measured E' = (Voigt / frozen network {f[0]}) x (frozen / "
+                   f"unilateral network {f[1]}) x (unilateral network / DEM {f[2]}), mean "
+                   f"+- sem over {dec[FACTORS[0]]['n']} piles; shares of log(Voigt / "
+                   f"measured): non-affine relaxation of the bonded network {sh[0]} %, "
+                   f"contact opening and sliding {sh[1]} %, the rest {sh[2]} %.")
+    for key, p in summary.get("pooled", {}).items():
+        if p["sem"] is not None:
+            out.append(f"From the mean compliance of the piles (unbiased; docs/precision.md): "
+                       f"{key} = {value_error(p['value'], p['sem'])} ({p['n']} piles).")
     bad = [s for s, st in summary["status"].items() if st != "complete"]
     if bad:
         out.append(f"Piles not complete at rest: seeds {', '.join(bad)}.")
@@ -268,8 +368,10 @@ def run_ensemble(cfg: RunConfig, out, seeds, jobs: int = 1, dt: float | None = N
             :class:`diskpile.lammps.LammpsExperiment` (``np_``, ``command``); None: native.
 
     Returns:
-        The contents of ``out/results.json``: {key: {"mean", "std", "n"}} of every numeric
-        key of the per-pile results over the elastic piles (:func:`elastic_piles`), plus
+        The contents of ``out/results.json``: {key: {"mean", "std", "sem", "n"}, and
+        "err_rms" where the piles carry errors} of every numeric key of the per-pile
+        results over the elastic piles (:func:`elastic_piles`; :func:`summarise`), plus
+        "pooled" (:func:`pooled`), "voigt_decomposition" (:func:`voigt_decomposition`),
         "seeds", "piles" ({seed: results}, all of them), "excluded" ({seed: why}),
         "status" ({seed: run status}), "config" (the resolved configuration as nested dicts, seed
         aside), "version" and "slices" (:func:`binned_rows`).
@@ -313,7 +415,9 @@ def run_ensemble(cfg: RunConfig, out, seeds, jobs: int = 1, dt: float | None = N
     kept, excluded = elastic_piles(dict(zip(seeds, piles)))
     rows = binned_rows(kept, options.slice_dmax)
     summary = summarise(kept)
-    summary.update(seeds=seeds, piles={str(s): p for s, p in zip(seeds, piles)},
+    summary.update(pooled=pooled(kept), voigt_decomposition=voigt_decomposition(kept),
+                   seeds=seeds,
+                   piles={str(s): p for s, p in zip(seeds, piles)},
                    status={str(s): done[s][0] for s in seeds}, excluded=excluded,
                    config=cfg.to_dict(), version=__version__, slices=rows)
     figs = make_figures(None, mean_results(kept), rows, out / "figures", PROFILE_FIGURES)

@@ -64,10 +64,10 @@ def run(args: argparse.Namespace) -> int:
     summary = run_ensemble(cfg, out, seeds, jobs=args.jobs, dt=args.dt,
                            options=Options(args.slice_dmax, args.slice_dmax, args.slice_dmax),
                            progress=progress, lammps=backend_options(args))
-    rows = [("quantity", "paper", "mean +- std (n)")] + table(summary)
-    w0, w1 = (max(len(r[i]) for r in rows) for i in range(2))
-    for q, p, m in rows:
-        print(f"  {q:<{w0}}  {p:>{w1}}  {m}")
+    rows = [("quantity", "paper", "mean +- sem (n)", "std")] + table(summary)
+    w0, w1, w2 = (max(len(r[i]) for r in rows) for i in range(3))
+    for q, p, m, sd in rows:
+        print(f"  {q:<{w0}}  {p:>{w1}}  {m:<{w2}}  {sd}")
     print(f"wrote {out / 'report.md'}, {out / 'results.json'}, {out / 'slices.csv'} and "
           f"the figures in {out / 'figures'}; per-pile reports in {out}/seed_<s>/report/")
     print(f"report: {out / 'report.html'}")

@@ -60,15 +60,21 @@ CAPTIONS = {
                    "formula, with fits; the paper's slope -1.31e-5 is drawn (dashed) through "
                    "the midpoint of our fit.",
     "fig4_stress_strain": "Fig. 4. Stress increments against strain increment per interior "
-                          "slice; the slopes are C22 (dsigma22') and C12 (dsigma11'). The "
-                          "paper's slopes (dashed) are drawn through the data centroid.",
+                          "slice, with the least-squares slopes of stress on strain (solid, "
+                          "the paper's Fig. 4 estimator, attenuated by the scatter of the "
+                          "slice strain), the primary C22 and C12 from the ratio of the "
+                          "height slopes (dotted) and the paper's slopes (dashed), both "
+                          "drawn through the data centroid.",
     "fig5_contact_angles": "Fig. 5. Probability density of contact-normal angles on "
                            "[0, pi) before unloading (count and fn-weighted); the uniform "
                            "density 1/pi for reference.",
     "fig6_poisson": "Fig. 6. Poisson's ratio dsigma11/dsigma22 per slice against height, "
-                    "with the measured (fit) value and the predictions.",
+                    "with the measured value (ratio of the height slopes) and the "
+                    "predictions.",
     "fig7_youngs": "Fig. 7. Young's modulus E' = (1 - nu^2) dsigma22'/dE22 per slice, "
-                   "with the measured value (fits) and the predictions.",
+                   "with the measured value (primary: ratio of the height slopes), the "
+                   "mean of the slices' values (the paper's reading of its Fig. 7) and the "
+                   "predictions.",
     "fig8_fluctuation": "Fig. 8. Strain fluctuation <|dE22 - <dE22>|> / |<dE22>| per "
                         "slice, with its interior mean and the paper's 65 % (text) and "
                         "74 % (Fig. 8 caption).",
@@ -174,9 +180,11 @@ def _hline(ax, value, label, color, ls="-", std=None):
 
 
 def _ref(results: dict, key: str, label: str, color: str, ls: str):
-    """A reference line (value, label, colour, linestyle, std) of results[key] (std: the
-    ensemble's ``key + "_std"``, None for one pile)."""
-    return results.get(key), label, color, ls, results.get(f"{key}_std")
+    """A reference line (value, label, colour, linestyle, band) of results[key] (band: the
+    ensemble's std ``key + "_std"``, else one pile's standard error ``key + "_err"``,
+    else None)."""
+    band = results.get(f"{key}_std")
+    return results.get(key), label, color, ls, results.get(f"{key}_err") if band is None else band
 
 
 def _limits(ax, values, pad=0.15):
@@ -408,10 +416,13 @@ def fig_stress_strain(results: dict, rows: list) -> Figure:
         ax.errorbar(ei, s[inner], xerr=_std(rows, "dE22", inner), yerr=_std(rows, key, inner),
                     fmt=marker, color=c, capsize=2, label=f"{key}' (interior slices)")
     if ei.size:
-        _fit_line(ax, fits["C22"], ei, "C0", "C22")
-        _fit_line(ax, fits["C12"], ei, "C1", "C12")
+        _fit_line(ax, fits["C22"], ei, "C0", "Fig. 4 slope C22")
+        _fit_line(ax, fits["C12"], ei, "C1", "Fig. 4 slope C12")
         xs = np.array([ei.min(), ei.max()])
         for key, s, c in (("C22", s22[inner], "C0"), ("C12", s11[inner], "C1")):
+            if np.isfinite(results.get(key, np.nan)):
+                ax.plot(xs, s.mean() + results[key] * (xs - ei.mean()), ":", color=c,
+                        label=f"primary {key}: {results[key]:.3g}")
             ax.plot(xs, s.mean() + PAPER_LINES[key] * (xs - ei.mean()), "--", color=c,
                     alpha=0.6, label=f"paper {key}: {PAPER_LINES[key]:.3g}")
     ax.set_xlabel("strain increment dE22 (-)")
@@ -465,7 +476,7 @@ def _per_slice_with_lines(rows: list, key: str, lines: list, ylabel: str,
 
 def fig_poisson(results: dict, rows: list) -> Figure:
     """Fig. 6: Poisson's ratio per slice with the measured value and the predictions."""
-    lines = [_ref(results, "poisson_ratio", "measured (fits)", "C0", "-"),
+    lines = [_ref(results, "poisson_ratio", "measured (slope ratio)", "C0", "-"),
              _ref(results, "poisson_ratio_voigt", "Voigt", "C2", "--"),
              _ref(results, "poisson_ratio_uniform_stress", "uniform stress", "C4", "--"),
              _ref(results, "poisson_ratio_frozen_network", "frozen network", "C1", "-."),
@@ -477,7 +488,8 @@ def fig_poisson(results: dict, rows: list) -> Figure:
 
 def fig_youngs(results: dict, rows: list) -> Figure:
     """Fig. 7: Young's modulus per slice with the measured value and the predictions."""
-    lines = [_ref(results, "youngs_modulus", "measured (fits)", "C0", "-"),
+    lines = [_ref(results, "youngs_modulus", "measured (slope ratio)", "C0", "-"),
+             _ref(results, "youngs_modulus_slice_mean", "mean of the slices", "C0", ":"),
              _ref(results, "youngs_modulus_frozen_network", "frozen network", "C1", "-."),
              _ref(results, "youngs_modulus_voigt", "Voigt (correct)", "C2", "--"),
              _ref(results, "youngs_modulus_voigt_paper_formula", "Voigt (paper formula)",

@@ -5,10 +5,29 @@ from __future__ import annotations
 
 import base64
 import html
+import math
 from pathlib import Path
 
 __all__ = ["html_document", "html_figures", "html_table", "markdown_figures",
-           "markdown_table"]
+           "markdown_table", "value_error"]
+
+
+def value_error(value: float, error: float | None) -> str:
+    """``value +- error`` rounded to the error's first significant digit (two where it is
+    1), in a shared exponent for large or small values: 8812, 612 -> "8.8e3 +- 0.6e3";
+    0.412, 0.043 -> "0.41 +- 0.04". A missing or non-finite error gives the value alone
+    (4 significant digits); a non-finite value gives "nan"."""
+    if value is None or not math.isfinite(value):
+        return "nan"
+    if error is None or not math.isfinite(error) or error <= 0:
+        return f"{value:.4g}"
+    exp = math.floor(math.log10(abs(value))) if value != 0 else 0
+    shared = exp if (exp >= 3 or exp <= -3) else 0
+    m, e = value / 10.0**shared, error / 10.0**shared
+    lead = math.floor(math.log10(e))
+    digits = max(0, -lead + (1 if e / 10.0**lead < 2 else 0))
+    tail = f"e{shared}" if shared else ""
+    return f"{m:.{digits}f}{tail} +- {e:.{digits}f}{tail}"
 
 _STYLE = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;}"
           "table{border-collapse:collapse}td,th{border:1px solid #aaa;padding:3px 8px}"

@@ -19,12 +19,13 @@ import math
 from pathlib import Path
 
 from .. import __version__
-from ..analysis import Options, analyse, slices_csv
+from ..analysis import FACTORS, Options, analyse, slices_csv, voigt_factors
 from ..config import loads
 from ..frame import Frame
 from ..io import Run, atomic_write_text, load_run
 from .figures import CAPTIONS, make_figures
-from .page import html_document, html_figures, html_table, markdown_figures, markdown_table
+from .page import (html_document, html_figures, html_table, markdown_figures,
+                   markdown_table, value_error)
 
 __all__ = ["PAPER", "TABLE", "cached_analysis", "run_results", "write_report"]
 
@@ -40,10 +41,19 @@ TABLE = [
     ("continuum slope of dsigma22'", "-0.0664 (gamma dg/g D/l)", "slope_dsigma22_continuum",
      None),
     ("Fig. 3 slope of dE22 per D_max", "-1.31e-5", "slope_dE22", "slope_dE22_paper_formula"),
-    ("Fig. 4 slope C22 (dsigma22' vs dE22)", "4.85e3", "C22", None),
-    ("Fig. 4 slope C12 (dsigma11' vs dE22)", "2.2e3", "C12", None),
+    ("C22 = dsigma22/dE22, primary (ratio of height slopes)", "4.85e3", "C22", None),
+    ("C12 = dsigma11/dE22, primary (ratio of height slopes)", "2.2e3", "C12", None),
+    ("Fig. 4 slope C22 (dsigma22' regressed on dE22; attenuated)", "4.85e3",
+     "C22_fig4_slope", None),
+    ("Fig. 4 slope C12 (dsigma11' regressed on dE22; attenuated)", "2.2e3",
+     "C12_fig4_slope", None),
     ("Poisson's ratio nu", "~0.5", "poisson_ratio", None),
-    ("Young's modulus E'", "3.6e3", "youngs_modulus", None),
+    ("Young's modulus E', primary: (1 - nu^2) C22", "3.6e3", "youngs_modulus", None),
+    ("E' from the Fig. 4 slope", "3.6e3", "youngs_modulus_fig4_slope", None),
+    ("E' as the mean of the slices' E' (Fig. 7)", "3.6e3", "youngs_modulus_slice_mean",
+     None),
+    ("E' from the curvature of u_y (no strain field)", "-",
+     "youngs_modulus_displacement_profile", None),
     ("predicted (mean strain) E'", "9.3e3", "youngs_modulus_voigt",
      "youngs_modulus_voigt_paper_formula"),
     ("predicted (mean strain) nu", "0.25", "poisson_ratio_voigt",
@@ -53,7 +63,18 @@ TABLE = [
     ("uniform-stress nu", "-", "poisson_ratio_uniform_stress", None),
     ("frozen-network E'", "-", "youngs_modulus_frozen_network", None),
     ("frozen-network nu", "-", "poisson_ratio_frozen_network", None),
-    ("strain fluctuation", "0.65 (text) / 0.74 (Fig. 8)", "strain_fluctuation", None),
+    ("unilateral frozen-network E' (no tension, Coulomb)", "-",
+     "youngs_modulus_frozen_network_unilateral", None),
+    ("measured / frozen-network E' (paired)", "-", "ratio_measured_to_frozen_network", None),
+    ("measured / unilateral frozen-network E' (paired)", "-",
+     "ratio_measured_to_frozen_network_unilateral", None),
+    ("||u_DEM - u_frozen|| / ||u_DEM||", "-", "displacement_difference_frozen_network", None),
+    ("||u_DEM - u_unilateral|| / ||u_DEM||", "-",
+     "displacement_difference_frozen_network_unilateral", None),
+    ("strain fluctuation (the paper's: per slice, / |slice mean|)",
+     "0.65 (text) / 0.74 (Fig. 8)", "strain_fluctuation", None),
+    ("strain fluctuation, robust (/ interior mean |fitted dE22|)", "-",
+     "strain_fluctuation_robust", None),
 ]
 
 #: the paper's numbers by results key (for tests and other tools)
@@ -76,10 +97,51 @@ def _fmt(v) -> str:
     return "nan" if not math.isfinite(v) else f"{v:.4g}"
 
 
+def _with_error(results: dict, key: str) -> str:
+    """The value of ``key`` with its standard error ``<key>_err`` where there is one."""
+    v = results.get(key)
+    if f"{key}_err" in results and isinstance(v, (int, float)) and not isinstance(v, bool):
+        return value_error(float(v), results[f"{key}_err"])
+    return _fmt(v)
+
+
 def _table_rows(results: dict) -> list[list[str]]:
-    return [[label, paper, _fmt(results.get(key)),
+    return [[label, paper, _with_error(results, key),
              _fmt(results.get(lit)) if lit else "-", key]
             for label, paper, key, lit in TABLE]
+
+
+def precision(results: dict) -> list[str]:
+    """The paragraphs that say how the headline numbers and their errors were obtained,
+    and how the Voigt overestimate splits into non-affine relaxation (Voigt / frozen
+    network), contact opening and sliding (frozen / unilateral network) and the rest
+    (unilateral network / DEM)."""
+    r = results
+    fig4_err = r.get("youngs_modulus_fig4_slope_err")
+    out = [f"Primary estimator: the ratio of the height slopes of the slice profiles "
+           f"(Figs. 2-3), nu = slope(dsigma11') / slope(dsigma22') and C22 = "
+           f"slope(dsigma22') / slope(dE22), debiased for the noise of the strain slope "
+           f"(docs/precision.md); E' = (1 - nu^2) C22 = "
+           f"{value_error(r['youngs_modulus'], r.get('youngs_modulus_err'))}, nu = "
+           f"{value_error(r['poisson_ratio'], r.get('poisson_ratio_err'))}. The Fig. 4 "
+           f"slope regresses the stress on the noisy slice strain and is attenuated: "
+           f"E' = {value_error(r['youngs_modulus_fig4_slope'], fig4_err)}."
+           f" Errors (+-) are standard errors from a delete-one jackknife over "
+           f"{r.get('jackknife_columns', '?')} columns of the pile; ratios to a "
+           f"prediction are paired (the same column left out of both)."]
+    fac = voigt_factors(r)
+    if fac is not None and fac["voigt_to_frozen_network"] * fac["frozen_network_to_unilateral"] \
+            * fac["unilateral_to_measured"] > 1:
+        a, b, c = (fac[k] for k in FACTORS)
+        total = math.log(a * b * c)
+        out.append(f"Voigt / measured E' = {a * b * c:.3g} = (Voigt / frozen network "
+                   f"{a:.3g}) x (frozen / unilateral network {b:.3g}) x (unilateral "
+                   f"network / DEM {c:.3g}): of the logarithm of the overestimate, "
+                   f"{100 * math.log(a) / total:.0f} % is non-affine relaxation of the "
+                   f"bonded network, {100 * math.log(b) / total:.0f} % contact opening and "
+                   f"sliding, {100 * math.log(c) / total:.0f} % what the unilateral network "
+                   f"still misses.")
+    return out
 
 
 def _errata(results: dict, collisions) -> list[tuple[str, str]]:
@@ -133,7 +195,8 @@ def _markdown(run_path, results, rows, errata, figs) -> str:
            f"gravity {results['gravity_before']:.4g} -> {results['gravity_after']:.4g} m/s^2. "
            f"Stresses and moduli in {results['units']['stress']}; slopes per D_max of "
            f"height; tension positive.", "",
-           "## Paper vs diskpile", "", *markdown_table(_HEADER, rows, code=4)]
+           "## Paper vs diskpile", "", *markdown_table(_HEADER, rows, code=4), "",
+           *[p for para in precision(results) for p in (para, "")]]
     out += ["", "## Errata of the paper, measured on this run", ""]
     out += [f"- **{t}.** {x}" for t, x in errata]
     out += ["", "## Figures", "", *markdown_figures(figs, CAPTIONS)]
@@ -147,6 +210,7 @@ def _html(run_path, results, rows, errata, figs) -> str:
         f"{results['pile_height_dmax']:.3g} D_max. Stresses and moduli in "
         f"{e(results['units']['stress'])}; slopes per D_max; tension positive.</p>",
         "<h2>Paper vs diskpile</h2>", html_table(_HEADER, rows, code=4),
+        *[f"<p>{e(p)}</p>" for p in precision(results)],
         "<h2>Errata of the paper, measured on this run</h2><ul>",
         *[f"<li><b>{e(t)}.</b> {e(x)}</li>" for t, x in errata],
         "</ul><h2>Figures</h2>", html_figures(figs, CAPTIONS)])
