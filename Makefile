@@ -4,7 +4,8 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: test bench bench-peers reproduce reproduce-ensemble clean venv
+.PHONY: test bench bench-peers reproduce reproduce-ensemble study-convergence study-precision \
+	clean venv
 
 venv: $(STAMP)
 
@@ -31,6 +32,16 @@ reproduce: $(STAMP)
 
 reproduce-ensemble: $(STAMP)
 	$(BIN)/diskpile reproduce configs/paper.toml --seeds 8 --dt 3.16e-6 --jobs 2 --out results/ensemble
+
+# the elastic constants against pile width (25-200 D_max) and ensemble size, into
+# results/convergence/ and docs/convergence.md (finished piles are reused)
+study-convergence: $(STAMP)
+	$(BIN)/python studies/convergence.py
+
+# the estimators on synthetic increments and the jackknife errors against the scatter of the
+# 25 D_max ensemble of study-convergence, into results/precision/ and docs/precision_tables.md
+study-precision: $(STAMP)
+	$(BIN)/python studies/precision.py
 
 clean:
 	rm -rf results build *.egg-info
