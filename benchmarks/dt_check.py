@@ -2,7 +2,8 @@
 several seeds (the scatter between piles) and compares with the same seed(s) at the
 paper's dt.
 
-    .venv/bin/python benchmarks/dt_check.py --seeds 4 [--paper-run RUN.h5 ...] [--write BENCHMARKS.md]
+    .venv/bin/python benchmarks/dt_check.py --seeds 4 [--paper-run RUN.h5 ...]
+        [--write BENCHMARKS.md]
 
 Without --paper-run the paper-dt runs of the first seed are made too (~3.5 min each).
 """
@@ -23,10 +24,11 @@ from diskpile import config
 from diskpile.analysis import analyse
 from diskpile.io import load_run
 from diskpile.protocol import Experiment
+from diskpile.results import MEASURED, field
 
 PAPER = Path(__file__).resolve().parent.parent / "configs" / "paper.toml"
-KEYS = ("slope_dsigma11", "slope_dsigma22", "slope_dE22", "poisson_ratio", "C22", "C12",
-        "youngs_modulus", "strain_fluctuation", "area_fraction", "contacts_per_disk")
+#: the paper's measured numbers (diskpile.results.MEASURED), the pile's structure last
+KEYS = tuple(sorted(MEASURED, key=lambda k: field(k).group == "pile"))
 START, END = "<!-- bench:dt:start -->", "<!-- bench:dt:end -->"
 
 
@@ -53,7 +55,8 @@ def main(argv=None):
         else:
             r = load_run(p)
             small[int(r.provenance["seed"])] = analyse(r)[0]
-    lines = [START, "## Time step: 3.16e-6 s against the paper's 3.16e-7 s (`benchmarks/dt_check.py`)",
+    lines = [START, "## Time step: 3.16e-6 s against the paper's 3.16e-7 s "
+             "(`benchmarks/dt_check.py`)",
              "", f"- command: `python benchmarks/dt_check.py {shlex.join(sys.argv[1:])}`",
              f"- {args.seeds} seeds at dt = 3.16e-6 s; paper-dt seeds: {sorted(small)}", "",
              "| quantity | dt 3.16e-6: mean +- std over seeds | " +

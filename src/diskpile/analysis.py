@@ -35,6 +35,7 @@ from .frame import Frame
 from .io import Run, load_run
 from .measure import elastic, fabric, profiles, strain, stress
 from .measure.tessellation import Tessellation
+from .results import PAIRED, PREDICTED
 from .theory import frozen, moduli
 
 #: sliding: |ft| at least this fraction of mu fn
@@ -226,11 +227,6 @@ def _measure(before: Frame, after: Frame, geo: _Geometry) -> tuple[dict, list, _
 #: the largest relative residual accepted of the unilateral network's solve
 UNILATERAL_RESIDUAL = 1e-3
 
-#: the numbers of a prediction that the results report (with their ``_err``)
-PREDICTED = ("poisson_ratio", "youngs_modulus", "C22", "C12", "strain_fluctuation",
-             "strain_fluctuation_robust")
-#: the constants compared pile by pile with a prediction (ratio measured / predicted)
-PAIRED = ("youngs_modulus", "poisson_ratio", "C22", "C12")
 
 
 def _predicted(before: Frame, solve, geo: _Geometry, dem: _Raw) -> tuple[dict, dict]:

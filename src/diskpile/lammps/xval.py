@@ -17,14 +17,15 @@ from ..analysis import Options, analyse
 from ..config import RunConfig
 from ..io import Run, contact_list
 from ..protocol import Experiment
+from ..results import MEASURED, field
 from ..state import State
 from .runner import LammpsExperiment
 
 #: the stages run on both engines
 STAGES = ("relax", "perturb", "relax_after")
-#: measured quantities compared by :func:`compare`
-KEYS = ("poisson_ratio", "C22", "C12", "youngs_modulus", "slope_dsigma11", "slope_dsigma22",
-        "slope_dE22", "strain_fluctuation")
+#: measured quantities compared by :func:`compare`: the paper's measured increments and
+#: elastic constants (:data:`diskpile.results.MEASURED` but the structure of the pile)
+KEYS = tuple(k for k in MEASURED if field(k).group != "pile")
 
 
 def run_both(cfg: RunConfig, start: State, out, np_: int = 1,

@@ -24,6 +24,7 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from ..frame import Frame  # noqa: E402
 from ..measure.tessellation import Tessellation  # noqa: E402
+from ..results import PAPER  # noqa: E402
 
 __all__ = ["FIGURES", "CAPTIONS", "PAPER_LINES", "PROFILE_FIGURES", "make_figures", "save",
            "voronoi_cells"]
@@ -32,10 +33,12 @@ DPI = 150
 RC = {"font.size": 11, "axes.labelsize": 12, "axes.titlesize": 12, "legend.fontsize": 9,
       "svg.hashsalt": "diskpile", "path.simplify": False}
 
-#: the paper's numbers drawn as reference lines (Fig. 2 caption un-swapped, NOTES section 6)
-PAPER_LINES = {"slope_dsigma22": -0.0664, "slope_dsigma11": -0.033, "slope_dE22": -1.31e-5,
-               "C22": 4.85e3, "C12": 2.2e3, "poisson_ratio": 0.5, "youngs_modulus": 3.6e3,
-               "strain_fluctuation_text": 0.65, "strain_fluctuation_caption": 0.74}
+#: the paper's numbers drawn as reference lines (Fig. 2 caption un-swapped, NOTES section 6):
+#: those of :data:`diskpile.results.PAPER`, and the Fig. 8 caption's strain fluctuation
+PAPER_LINES = {**{k: PAPER[k] for k in ("slope_dsigma22", "slope_dsigma11", "slope_dE22", "C22",
+                                        "C12", "poisson_ratio", "youngs_modulus")},
+               "strain_fluctuation_text": PAPER["strain_fluctuation"],
+               "strain_fluctuation_caption": 0.74}
 
 #: figure names in order, with their captions (used by the report)
 CAPTIONS = {

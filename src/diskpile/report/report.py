@@ -23,6 +23,7 @@ from ..analysis import FACTORS, Options, analyse, slices_csv, voigt_factors
 from ..config import loads
 from ..frame import Frame
 from ..io import Run, atomic_write_text, load_run
+from ..results import PAPER  # the paper's numbers by results key, re-exported
 from .figures import CAPTIONS, make_figures
 from .page import (html_document, html_figures, html_table, markdown_figures,
                    markdown_table, value_error)
@@ -76,13 +77,6 @@ TABLE = [
     ("strain fluctuation, robust (/ interior mean |fitted dE22|)", "-",
      "strain_fluctuation_robust", None),
 ]
-
-#: the paper's numbers by results key (for tests and other tools)
-PAPER = {"area_fraction": 0.83, "contacts_per_disk": 4.7, "slope_dsigma22": -0.0664,
-         "slope_dsigma11": -0.033, "slope_dE22": -1.31e-5, "C22": 4.85e3, "C12": 2.2e3,
-         "poisson_ratio": 0.5, "youngs_modulus": 3.6e3, "youngs_modulus_voigt": 9.3e3,
-         "poisson_ratio_voigt": 0.25, "ratio_voigt_to_measured": 2.58,
-         "strain_fluctuation": 0.65}
 
 
 def _fmt(v) -> str:
