@@ -93,7 +93,8 @@ def soak(steps: int, samples: int, checkpoints: int, threads: int, out: Path, lo
                      "rss": rss_mib(),
                      "checkpoints": written, **{f: getattr(d, f) for f in FIELDS}})
         if k % max(1, samples // 10) == 0:
-            log(f"  step {rows[-1]['step']:,}: RSS {rows[-1]['rss']:.1f} MiB, KE {d.kinetic:.3e} J, "
+            log(f"  step {rows[-1]['step']:,}: RSS {rows[-1]['rss']:.1f} MiB, "
+                f"KE {d.kinetic:.3e} J, "
                 f"unbalanced {d.unbalanced:.2e}, contacts {d.contacts}")
     return rows, written, chunk * samples, time.perf_counter() - t0
 

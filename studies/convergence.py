@@ -185,6 +185,38 @@ def width_rows(by_width: dict, keys=KEYS, reference=None) -> list[dict]:
     return rows
 
 
+def combined_rows(rows: list[dict]) -> list[dict]:
+    """Per key, the widths' means combined with inverse-variance weights (each width's
+    ensemble is an independent sample of the same material if there is no finite-size
+    effect): {"key", "mean", "sem" (1 / sqrt(sum w)), "n" (piles), "widths", "chi2", "dof"
+    (sum of ((mean_W - combined) / sem_W)^2 over the widths, and widths - 1: a chi2 well
+    above dof says the widths disagree and the combination is not valid)}; only widths
+    with a defined, positive sem count, and a key needs two of them.
+    """
+    out = []
+    for key in dict.fromkeys(r["key"] for r in rows):
+        rs = [r for r in rows if r["key"] == key and r["sem"] and r["mean"] is not None]
+        if len(rs) < 2:
+            continue
+        w = np.array([1 / r["sem"] ** 2 for r in rs])
+        m = np.array([r["mean"] for r in rs])
+        mean = float(np.sum(w * m) / w.sum())
+        out.append({"key": key, "mean": mean, "sem": float(1 / np.sqrt(w.sum())),
+                    "n": int(sum(r["n"] for r in rs)), "widths": [r["width"] for r in rs],
+                    "chi2": float(np.sum(w * (m - mean) ** 2)), "dof": len(rs) - 1})
+    return out
+
+
+def combined_table(rows: list[dict]) -> list[str]:
+    """The combined rows as a Markdown table."""
+    return markdown_table(
+        ["quantity", "widths [D_max]", "piles", "mean +- sem", "sem / |mean|", "chi2 / dof"],
+        [[r["key"], ", ".join(map(str, r["widths"])), str(r["n"]),
+          f"{fmt(r['mean'])} +- {fmt(r['sem'], 2)}",
+          f"{100 * r['sem'] / abs(r['mean']):.1f} %" if r["mean"] else "-",
+          f"{r['chi2']:.2f} / {r['dof']}"] for r in rows])
+
+
 def fmt(v, digits: int = 4) -> str:
     """A number to ``digits`` significant figures ("-" for None)."""
     return "-" if v is None else f"{v:.{digits}g}"
@@ -305,7 +337,12 @@ def markdown(study: dict, figures: dict) -> str:
               f"Right: the between-pile std over the std at {ref} D_max (filled, error bars "
               f"+- std / sqrt(2 (n - 1))), the mean per-pile error over the same (open, "
               f"where carried), and the reference (W / {ref})^(-1/2) (dashed). All "
-              f"dimensionless.", ""]
+              f"dimensionless.", "",
+              "## (c) All widths combined", "",
+              "Where the widths agree (chi2 near its degrees of freedom), their ensembles "
+              "are independent samples of one material and their means combine with "
+              "inverse-variance weights:", "",
+              *combined_table(study.get("combined", [])), ""]
     for w, seeds in study["excluded"].items():
         if seeds:
             lines.append(f"Left out (response not elastic) at {w} D_max: seeds "
@@ -532,6 +569,7 @@ def main(argv=None) -> int:
         "excluded": {str(w): elastic(p)[1] for w, p in by_width.items()},
         "ensemble_size": size_rows(by_width[reference]),
         "width": width_rows(by_width, KEYS, reference)}
+    study["combined"] = combined_rows(study["width"])
     figdir = args.docs / "figures"
     figs = {"ensemble": fig_ensemble(study["ensemble_size"],
                                      figdir / "convergence_ensemble.png", reference),

@@ -47,7 +47,7 @@ GEOMETRY = ROOT / "tests" / "data" / "pile_seed1_before.npz"
 C22, NU = 1.0e4, 0.4
 KEYS = ("compliance_22", "C22", "youngs_modulus", "poisson_ratio", "C22_fig4_slope",
         "youngs_modulus_fig4_slope", "C22_reverse_regression", "C22_displacement_profile",
-        "youngs_modulus_slice_mean", "strain_fluctuation_robust")
+        "youngs_modulus_slice_mean")
 REAL_KEYS = ("youngs_modulus", "C22", "C12", "poisson_ratio", "strain_fluctuation_robust",
              "youngs_modulus_fig4_slope")
 COLUMNS = (2, 3, 4, 6, 8, 12)

@@ -152,3 +152,17 @@ def test_markdown_never_prints_nan():
     text = conv.markdown(study, {"ensemble": "figures/a.png", "width": "figures/b.png"})
     assert "nan" not in text.lower()
     assert "undefined (n = 1)" in text and "skipped): C22" in text
+
+
+def test_combined_rows_weight_by_inverse_variance():
+    rows = [{"key": "E", "width": 25, "mean": 10.0, "sem": 1.0, "n": 64},
+            {"key": "E", "width": 50, "mean": 12.0, "sem": 2.0, "n": 32},
+            {"key": "E", "width": 100, "mean": 5.0, "sem": None, "n": 1},
+            {"key": "nu", "width": 25, "mean": 0.4, "sem": 0.01, "n": 64}]
+    (row,) = conv.combined_rows(rows)
+    assert row["key"] == "E" and row["widths"] == [25, 50] and row["n"] == 96
+    assert row["mean"] == pytest.approx((10 / 1 + 12 / 4) / (1 + 1 / 4))
+    assert row["sem"] == pytest.approx(1 / math.sqrt(1.25))
+    assert row["chi2"] == pytest.approx((10 - row["mean"]) ** 2 + (12 - row["mean"]) ** 2 / 4)
+    assert row["dof"] == 1
+    assert "chi2 / dof" in conv.combined_table([row])[0]

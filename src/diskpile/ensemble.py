@@ -24,36 +24,14 @@ from . import __version__
 from .analysis import FACTORS, Options, slices_csv, voigt_factors
 from .config import RunConfig
 from .io import atomic_write_text
+from .results import HEADLINE, paper_value
 
 __all__ = ["MAIN_KEYS", "binned_rows", "elastic_piles", "mean_results", "mean_sem",
            "paper_value", "pooled", "run_ensemble", "seed_folder", "summarise", "table",
            "voigt_decomposition"]
 
-#: the quantities of the ensemble's report table, in order
-MAIN_KEYS = ("area_fraction", "contacts_per_disk", "slope_dsigma11", "slope_dsigma22",
-             "slope_dE22", "slope_dE22_paper_formula", "poisson_ratio", "C22", "C12",
-             "youngs_modulus", "youngs_modulus_fig4_slope", "strain_fluctuation",
-             "strain_fluctuation_robust", "youngs_modulus_voigt",
-             "youngs_modulus_voigt_paper_formula", "youngs_modulus_frozen_network",
-             "poisson_ratio_frozen_network", "youngs_modulus_frozen_network_unilateral",
-             "ratio_measured_to_frozen_network", "ratio_measured_to_frozen_network_unilateral",
-             "ratio_voigt_to_measured", "displacement_difference_frozen_network",
-             "displacement_difference_frozen_network_unilateral")
-
-_PAPER_FORMULA = "_paper_formula"
-
-
-def paper_value(key: str) -> float | None:
-    """The paper's number for a results key (:data:`diskpile.report.report.PAPER`; a
-    ``*_paper_formula`` key gets its base key's number, which the paper computed with its
-    own formula), or None where the paper gives none."""
-    from .report.report import PAPER
-
-    if key in PAPER:
-        return PAPER[key]
-    if key.endswith(_PAPER_FORMULA):
-        return PAPER.get(key[: -len(_PAPER_FORMULA)])
-    return None
+#: the quantities of the ensemble's report table, in order (:data:`diskpile.results.HEADLINE`)
+MAIN_KEYS = HEADLINE
 
 
 def seed_folder(out, seed: int) -> Path:
@@ -258,9 +236,13 @@ def mean_sem(s: dict | None) -> str:
     below 2 piles; "-" for a missing key."""
     if s is None:
         return "-"
+    from .report.page import value_error
+
     if s.get("sem") is None:
         return f"{_fmt(s['mean'])} (n = {s['n']}, sem undefined)"
-    return f"{_fmt(s['mean'])} +- {_fmt(s['sem'])} ({s['n']})"
+    if s["sem"] == 0 or not math.isfinite(s["mean"]):
+        return f"{_fmt(s['mean'])} +- 0 ({s['n']})"
+    return f"{value_error(s['mean'], s['sem'])} ({s['n']})"
 
 
 def table(stats: dict) -> list[tuple[str, str, str, str]]:
