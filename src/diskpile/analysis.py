@@ -349,6 +349,15 @@ def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, 
     L2 = np.sum(before.branch[disk] ** 2, axis=1)
     A = float(np.sum(tess.area))
     X = float(L2.sum() / A)
+    # X with one jackknife column left out (a contact belongs to the column of its disk i)
+    col = elastic.columns_of(before.pos[:, 0], before.width, geo.columns)
+    x_loo = np.array([np.sum(L2[col[before.i[disk]] != c]) / np.sum(tess.area[col != c])
+                      for c in range(geo.columns)])
+    x_err = elastic.jackknife([{"X": v} for v in x_loo], {"X": X})["X"]
+    # Voigt / measured E', paired by column (E' ~ 1 / S before the debiasing, E_V ~ X)
+    voigt_ratio = elastic.jackknife(
+        [{"r": v / X / (e["youngs_modulus"] / raw.full["youngs_modulus"])}
+         for v, e in zip(x_loo, raw.loo)], {"r": 1.0})["r"]
     k_contacts = 2 * disk.sum() / before.n
     kn_, kt_ = law.kn / units.stiffness, law.kt / units.stiffness
     th = {"voigt": moduli.voigt(X, kn_, kt_),
@@ -398,9 +407,11 @@ def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, 
         "C12_voigt_anisotropic": float(cv[0, 0, 1, 1]),
         "C22_voigt": th["voigt"].M, "C12_voigt": th["voigt"].lam,
         "ratio_voigt_to_measured": th["voigt"].E / E,
-        "ratio_voigt_to_measured_err": th["voigt"].E / E * dem["youngs_modulus_err"] / E,
+        "ratio_voigt_to_measured_err": th["voigt"].E / E * voigt_ratio,
+        "youngs_modulus_voigt_err": th["voigt"].E * x_err / X,
+        "youngs_modulus_uniform_stress_err": th["uniform_stress"].E * x_err / X,
         "ratio_voigt_paper_formula_to_measured": th["voigt_paper_formula"].E / E,
-        "X": X,
+        "X": X, "X_err": x_err,
         "rattlers": int(struct.contacts.n_rattlers),
         "contacts_per_disk_gap_005": next(
             g["k"] for g in struct.as_dict()["gap"] if abs(g["gap_tol_dmax"] - 0.05) < 1e-12),

@@ -16,9 +16,11 @@ __all__ = ["add_arguments", "add_options", "options", "run"]
 HEADLINE = ("n_disks", "area_fraction", "contacts_per_disk", "slope_dsigma11",
             "slope_dsigma22", "slope_dsigma22_continuum", "slope_dE22",
             "slope_dE22_paper_formula", "poisson_ratio", "C22", "C12", "youngs_modulus",
-            "strain_fluctuation", "youngs_modulus_voigt", "youngs_modulus_voigt_paper_formula",
-            "youngs_modulus_uniform_stress", "ratio_voigt_to_measured", "opened", "closed",
-            "sliding_after")
+            "youngs_modulus_fig4_slope", "strain_fluctuation", "strain_fluctuation_robust",
+            "youngs_modulus_voigt", "youngs_modulus_voigt_paper_formula",
+            "youngs_modulus_uniform_stress", "youngs_modulus_frozen_network",
+            "ratio_voigt_to_measured", "ratio_measured_to_frozen_network",
+            "ratio_measured_to_frozen_network_unilateral", "opened", "closed", "sliding_after")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -52,13 +54,17 @@ def options(args: argparse.Namespace):
 def run(args: argparse.Namespace) -> int:
     """Execute ``diskpile analyse``."""
     from diskpile.analysis import analyse, write
+    from diskpile.report.page import value_error
 
     results, rows = analyse(args.run_file, options(args))
     out = Path(args.out) if args.out else Path(args.run_file).parent
     js, csv_path = write(results, rows, out)
     for key in HEADLINE:
         v = results[key]
-        print(f"  {key:<36} {v:.5g}" if isinstance(v, float) else f"  {key:<36} {v}")
+        if isinstance(v, float) and f"{key}_err" in results:
+            print(f"  {key:<44} {value_error(v, results[f'{key}_err'])}")
+        else:
+            print(f"  {key:<44} {v:.5g}" if isinstance(v, float) else f"  {key:<44} {v}")
     for w in results["warnings"]:
         print(f"warning: {w}")
     print(f"wrote {js} and {csv_path}")
