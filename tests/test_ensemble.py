@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from matplotlib.collections import PolyCollection
 
-from diskpile.analysis import Options, voigt_factors
+from diskpile.analysis import FACTORS, Options
 from diskpile.cli.main import main
-from diskpile.ensemble import (MAIN_KEYS, binned_rows, elastic_piles, mean_results, pooled,
-                               run_ensemble, summarise, voigt_decomposition)
+from diskpile.ensemble import (MAIN_KEYS, binned_rows, delta, elastic_piles, mean_results,
+                               pooled, run_ensemble, summarise, voigt_decomposition)
 from diskpile.report.figures import PROFILE_FIGURES, fig_poisson
 
 from conftest import SMALL
@@ -211,20 +211,40 @@ def test_pooled_moduli_from_the_mean_compliance():
     assert pooled([{"area_fraction": 0.8}]) == {}
 
 
-def test_voigt_decomposition_multiplies_back():
-    piles = [{"ratio_voigt_to_measured": 2.0, "ratio_measured_to_frozen_network": 0.8,
-              "ratio_measured_to_frozen_network_unilateral": 0.9},
-             {"ratio_voigt_to_measured": 1.5, "ratio_measured_to_frozen_network": 1.0,
-              "ratio_measured_to_frozen_network_unilateral": 0.95},
-             {"ratio_voigt_to_measured": 1.5, "ratio_measured_to_frozen_network": float("nan"),
-              "ratio_measured_to_frozen_network_unilateral": 0.95}]
-    f = voigt_factors(piles[0])
-    assert f["voigt_to_frozen_network"] == pytest.approx(1.6)
-    assert f["frozen_network_to_unilateral"] == pytest.approx(0.9 / 0.8)
-    assert f["unilateral_to_measured"] == pytest.approx(1 / 0.9)
-    assert math.prod(f.values()) == pytest.approx(2.0)
-    assert voigt_factors(piles[2]) is None
+def test_delta_method_is_exact_for_a_mean_and_matches_the_ratio_formula():
+    rng = np.random.default_rng(3)
+    x = rng.normal(2.0, 0.3, (50, 2)) + np.array([0.0, 3.0])
+    m = delta(x, lambda v: v[0])
+    assert m["value"] == pytest.approx(x[:, 0].mean())
+    assert m["sem"] == pytest.approx(x[:, 0].std(ddof=1) / math.sqrt(50), rel=1e-6)
+    r = delta(x, lambda v: v[0] / v[1])
+    a, b = x.mean(0)
+    lin = x[:, 0] / b - a * x[:, 1] / b**2
+    assert r["sem"] == pytest.approx(lin.std(ddof=1) / math.sqrt(50), rel=1e-5)
+    assert delta(x[:1], lambda v: v[0])["sem"] is None
+
+
+def test_voigt_decomposition_multiplies_back_to_the_pooled_ratio():
+    rng = np.random.default_rng(5)
+    piles = []
+    for _ in range(30):
+        s = 1e-4 * (1 + 0.2 * rng.standard_normal())
+        piles.append({"youngs_modulus_voigt": 1.35e4, "compliance_22": s,
+                      "poisson_ratio": 0.43, "compliance_22_frozen_network": 0.85 * s,
+                      "poisson_ratio_frozen_network": 0.40,
+                      "compliance_22_frozen_network_unilateral": 0.95 * s,
+                      "poisson_ratio_frozen_network_unilateral": 0.41})
+    piles.append(dict(piles[0], compliance_22_frozen_network_unilateral=float("nan")))
+    p = pooled(piles)
     d = voigt_decomposition(piles)
-    assert d["voigt_to_frozen_network"]["n"] == 2
-    shares = sum(d[f"share_{k}"]["mean"] for k in f)
-    assert shares == pytest.approx(1.0)
+    assert d["voigt_to_frozen_network"]["n"] == 30 and p["ratio_voigt_to_measured"]["n"] == 31
+    prod = math.prod(d[k]["value"] for k in FACTORS)
+    assert prod == pytest.approx(pooled(piles[:30])["ratio_voigt_to_measured"]["value"])
+    assert d["frozen_network_to_unilateral"]["value"] == pytest.approx(
+        (1 - 0.40**2) / 0.85 / ((1 - 0.41**2) / 0.95))
+    # the same factor on every pile: no scatter in the ratio
+    assert d["frozen_network_to_unilateral"]["sem"] == pytest.approx(0, abs=1e-9)
+    assert sum(d[f"share_{k}"]["value"] for k in FACTORS) == pytest.approx(1.0)
+    assert p["ratio_measured_to_frozen_network"]["value"] == pytest.approx(
+        (1 - 0.43**2) / (1 - 0.40**2) * 0.85)
+    assert voigt_decomposition([{"area_fraction": 0.8}]) == {}

@@ -21,13 +21,13 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .analysis import FACTORS, Options, slices_csv, voigt_factors
+from .analysis import FACTORS, Options, slices_csv
 from .config import RunConfig
 from .io import atomic_write_text
 from .results import HEADLINE, paper_value
 
 __all__ = ["MAIN_KEYS", "binned_rows", "elastic_piles", "mean_results", "mean_sem",
-           "paper_value", "pooled", "run_ensemble", "seed_folder", "summarise", "table",
+           "delta", "paper_value", "pooled", "run_ensemble", "seed_folder", "summarise", "table",
            "voigt_decomposition"]
 
 #: the quantities of the ensemble's report table, in order (:data:`diskpile.results.HEADLINE`)
@@ -129,67 +129,104 @@ def summarise(piles: list[dict]) -> dict[str, dict]:
     return out
 
 
-def pooled(piles: list[dict]) -> dict[str, dict]:
-    """The ensemble's moduli from its mean compliance: C22 = 1 / <S>, E' = (1 - <nu>^2) C22,
-    S = ``compliance_22`` of each pile. S is linear in the strain noise, so <S> is
-    unbiased and 1 / <S> carries a bias of only sem(S)^2 / <S>^2 (the ensemble's, not one
-    pile's); the mean of the piles' own (debiased) moduli should agree within the sems.
+def delta(rows: np.ndarray, f) -> dict:
+    """A function of the ensemble's means with its standard error by the delta method.
+
+    Args:
+        rows: (n, k) one row of k per-pile numbers per pile.
+        f: f(means (k,)) -> float.
 
     Returns:
-        {"C22": {"value", "sem", "n"}, "youngs_modulus": {...}}: sem by the delta method
-        from the sems of <S> and <nu> (None, i.e. undefined, below 2 piles); {} when the
-        piles carry no compliance.
+        {"value": f(means), "sem": std over the piles of the linearised f (its gradient,
+        by central differences, dotted with each pile's row minus the means) / sqrt(n)
+        (None below 2 piles), "n"}.
     """
-    s = np.array([float(p["compliance_22"]) for p in piles if _is_number(p.get("compliance_22"))
-                  and _is_number(p.get("poisson_ratio"))])
-    nu = np.array([float(p["poisson_ratio"]) for p in piles
-                   if _is_number(p.get("compliance_22")) and _is_number(p.get("poisson_ratio"))])
-    keep = np.isfinite(s) & np.isfinite(nu)
-    s, nu = s[keep], nu[keep]
-    n = len(s)
-    if n == 0:
-        return {}
-    c22 = 1.0 / s.mean()
-    factor = 1.0 - nu.mean() ** 2
+    rows = np.asarray(rows, float)
+    n = len(rows)
+    mean = rows.mean(axis=0)
+    value = float(f(mean))
     if n < 2:
-        return {"C22": {"value": c22, "sem": None, "n": n},
-                "youngs_modulus": {"value": factor * c22, "sem": None, "n": n}}
-    sem_s, sem_nu = s.std(ddof=1) / math.sqrt(n), nu.std(ddof=1) / math.sqrt(n)
-    # E = (1 - nu^2) / S: relative errors of S and of (1 - nu^2) combined with their
-    # covariance over the piles
-    cov = np.cov(s, nu)[0, 1] / n
-    de_ds, de_dnu = -factor / s.mean() ** 2, -2 * nu.mean() / s.mean()
-    var_e = de_ds**2 * sem_s**2 + de_dnu**2 * sem_nu**2 + 2 * de_ds * de_dnu * cov
-    return {"C22": {"value": c22, "sem": c22 * sem_s / s.mean(), "n": n},
-            "youngs_modulus": {"value": factor * c22, "sem": float(math.sqrt(max(var_e, 0.0))),
-                               "n": n}}
+        return {"value": value, "sem": None, "n": n}
+    scale = np.maximum(np.abs(mean), rows.std(axis=0)) * 1e-6 + 1e-300
+    grad = np.array([(f(mean + h) - f(mean - h)) / (2 * h[k])
+                     for k, h in enumerate(np.diag(scale))])
+    influence = (rows - mean) @ grad
+    return {"value": value, "sem": float(influence.std(ddof=1) / math.sqrt(n)), "n": n}
+
+
+def _columns(piles: list[dict], keys) -> np.ndarray:
+    """(n, k) the numbers ``keys`` of the piles that have all of them finite."""
+    rows = [[float(p[k]) for k in keys] for p in piles
+            if all(_is_number(p.get(k)) and math.isfinite(float(p[k])) for k in keys)]
+    return np.array(rows, float).reshape(-1, len(keys))
+
+
+#: the measurements an ensemble pools: the DEM ("") and the frozen networks' predictions
+_POOLED = ("", "_frozen_network", "_frozen_network_unilateral")
+
+
+def _modulus(s, nu) -> float:
+    """E' = (1 - nu^2) / S."""
+    return (1 - nu**2) / s
+
+
+def pooled(piles: list[dict]) -> dict[str, dict]:
+    """The ensemble's moduli and ratios from its mean compliances, each as :func:`delta`
+    ({"value", "sem", "n"}).
+
+    S = ``compliance_22`` is linear in the strain noise, so <S> is unbiased and
+    C22 = 1 / <S>, E' = (1 - <nu>^2) / <S> carry only the ensemble's (small) second-order
+    bias, where the mean of the piles' own moduli or ratios carries each pile's: the mean
+    of E'_V / E' over piles is biased high by the piles' r^2 (~+9 % at 25 D_max), that of
+    measured / frozen by ~+2 %. Keys: ``C22<tail>`` and ``youngs_modulus<tail>`` for the
+    DEM (tail "") and each frozen network; ``ratio_measured_to<tail>`` (E' measured /
+    E' of the network, over the piles that have both, paired: the same piles in both
+    means); ``ratio_voigt_to_measured``. Piles without the keys are left out of an entry;
+    {} when no pile has a compliance.
+    """
+    out: dict[str, dict] = {}
+    for tail in _POOLED:
+        rows = _columns(piles, (f"compliance_22{tail}", f"poisson_ratio{tail}"))
+        if len(rows):
+            out[f"C22{tail}"] = delta(rows, lambda m: 1 / m[0])
+            out[f"youngs_modulus{tail}"] = delta(rows, lambda m: _modulus(m[0], m[1]))
+    for tail in _POOLED[1:]:
+        rows = _columns(piles, ("compliance_22", "poisson_ratio", f"compliance_22{tail}",
+                                f"poisson_ratio{tail}"))
+        if len(rows):
+            out[f"ratio_measured_to{tail}"] = delta(
+                rows, lambda m: _modulus(m[0], m[1]) / _modulus(m[2], m[3]))
+    rows = _columns(piles, ("youngs_modulus_voigt", "compliance_22", "poisson_ratio"))
+    if len(rows):
+        out["ratio_voigt_to_measured"] = delta(rows, lambda m: m[0] / _modulus(m[1], m[2]))
+    return out
 
 
 def voigt_decomposition(piles: list[dict]) -> dict:
     """How much of the Voigt overestimate of E' is non-affine relaxation of the bonded
-    network, contact opening and sliding, and the rest, over the piles that have all three
-    paired ratios: {factor: {"mean", "sem", "n"}} of each factor of :data:`FACTORS` and
-    "share_<factor>" of its share of log(Voigt / measured), mean over the piles (sem None
-    below 2 piles)."""
-    rows = [f for f in map(voigt_factors, piles) if f is not None]
-    out: dict = {}
-    if not rows:
-        return out
-    n = len(rows)
-    logs = {k: np.log([r[k] for r in rows]) for k in FACTORS}
-    total = sum(logs.values())
-    for k in FACTORS:
-        for name, v in ((k, np.exp(logs[k])), (f"share_{k}", logs[k] / total)):
-            out[name] = {"mean": float(v.mean()),
-                         "sem": float(v.std(ddof=1) / math.sqrt(n)) if n > 1 else None, "n": n}
-    return out
+    network, contact opening and sliding, and the rest, from the pooled moduli
+    (:func:`pooled`) of the piles that have all of them: {factor of :data:`FACTORS`:
+    {"value", "sem", "n"}} (Voigt / frozen, frozen / unilateral, unilateral / measured)
+    and ``share_<factor>``, its share of log(Voigt / measured), each by :func:`delta`;
+    {} when no pile has all the keys."""
+    keys = ["youngs_modulus_voigt"] + [f"{k}{t}" for t in _POOLED
+                                       for k in ("compliance_22", "poisson_ratio")]
+    rows = _columns(piles, keys)
+    if not len(rows):
+        return {}
 
+    def moduli(m):
+        return m[0], _modulus(m[3], m[4]), _modulus(m[5], m[6]), _modulus(m[1], m[2])
 
-def _means(stats: dict) -> dict:
-    """{key: mean, key_std: std} of :func:`summarise`'s output."""
+    def factors(m):
+        v, f, u, d = moduli(m)
+        return v / f, f / u, u / d
+
     out = {}
-    for k, s in stats.items():
-        out[k], out[f"{k}_std"] = s["mean"], s["std"]
+    for k, name in enumerate(FACTORS):
+        out[name] = delta(rows, lambda m, k=k: factors(m)[k])
+        out[f"share_{name}"] = delta(
+            rows, lambda m, k=k: math.log(factors(m)[k]) / math.log(math.prod(factors(m))))
     return out
 
 
@@ -271,26 +308,28 @@ def _intro(summary: dict) -> list[str]:
     kept = len(summary["seeds"]) - len(summary.get("excluded", {}))
     if kept < 2:
         out.append(f"sem undefined: {kept} elastic pile (an ensemble needs 2).")
+    pool = summary.get("pooled", {})
+    said = [f"{label} {value_error(pool[k]['value'], pool[k]['sem'])}"
+            for k, label in (("youngs_modulus", "E'"), ("C22", "C22"),
+                             ("ratio_measured_to_frozen_network", "measured / frozen network"),
+                             ("ratio_measured_to_frozen_network_unilateral",
+                              "measured / unilateral network"),
+                             ("ratio_voigt_to_measured", "Voigt / measured"))
+            if k in pool and pool[k]["sem"] is not None]
+    if said:
+        out.append("From the piles' mean compliances (unbiased, where a mean of the piles' "
+                   "own moduli or ratios is biased by each pile's noise; docs/precision.md): "
+                   + ", ".join(said) + ".")
     dec = summary.get("voigt_decomposition", {})
     if dec and dec[FACTORS[0]]["sem"] is not None:
-        f = [value_error(dec[k]["mean"], dec[k]["sem"]) for k in FACTORS]
-        sh = [value_error(100 * dec[f"share_{k}"]["mean"], 100 * dec[f"share_{k}"]["sem"])
+        f = [value_error(dec[k]["value"], dec[k]["sem"]) for k in FACTORS]
+        sh = [value_error(100 * dec[f"share_{k}"]["value"], 100 * dec[f"share_{k}"]["sem"])
               for k in FACTORS]
         out.append(f"Voigt / measured E' = (Voigt / frozen network {f[0]}) x (frozen / "
-                   f"unilateral network {f[1]}) x (unilateral network / DEM {f[2]}), mean "
-                   f"+- sem over {dec[FACTORS[0]]['n']} piles; shares of log(Voigt / "
+                   f"unilateral network {f[1]}) x (unilateral network / DEM {f[2]}) over the "
+                   f"{dec[FACTORS[0]]['n']} piles where all exist; shares of log(Voigt / "
                    f"measured): non-affine relaxation of the bonded network {sh[0]} %, "
                    f"contact opening and sliding {sh[1]} %, the rest {sh[2]} %.")
-    for key, p in summary.get("pooled", {}).items():
-        if p["sem"] is not None:
-            out.append(f"From the mean compliance of the piles (unbiased; docs/precision.md): "
-                       f"{key} = {value_error(p['value'], p['sem'])} ({p['n']} piles).")
-    bad = [s for s, st in summary["status"].items() if st != "complete"]
-    if bad:
-        out.append(f"Piles not complete at rest: seeds {', '.join(bad)}.")
-    for s, why in summary.get("excluded", {}).items():
-        out.append(f"Left out of the statistics (its per-pile report stands): seed {s}, "
-                   f"{why}.")
     return out
 
 

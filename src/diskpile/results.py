@@ -354,10 +354,13 @@ _ENTRY_REQUIRED = ("mean", "std", "sem", "n")
 
 #: an ensemble summary's top-level keys besides the entries
 ENSEMBLE = {
-    "pooled": "{C22, youngs_modulus: {value, sem, n}} from the mean compliance of the piles",
-    "voigt_decomposition": "{`<factor>`, `share_<factor>`: {mean, sem, n}} of Voigt / "
+    "pooled": "{C22<tail>, youngs_modulus<tail>, ratio_measured_to<tail>, "
+              "ratio_voigt_to_measured: {value, sem, n}} from the piles' mean compliances "
+              "(tail '' for the DEM, _frozen_network, _frozen_network_unilateral; sem by "
+              "the delta method, ensemble.pooled)",
+    "voigt_decomposition": "{`<factor>`, `share_<factor>`: {value, sem, n}} of Voigt / "
                            "measured E' = (Voigt / frozen) x (frozen / unilateral) x "
-                           "(unilateral / DEM)",
+                           "(unilateral / DEM), from the pooled moduli",
     "seeds": "the seeds, in order",
     "piles": "{seed: that pile's results}, every pile",
     "excluded": "{seed: why} of the piles left out of the statistics (plastic response)",
