@@ -230,6 +230,14 @@ def voigt_decomposition(piles: list[dict]) -> dict:
     return out
 
 
+def _means(stats: dict) -> dict:
+    """{key: mean, key_std: std} of :func:`summarise`'s output."""
+    out = {}
+    for k, s in stats.items():
+        out[k], out[f"{k}_std"] = s["mean"], s["std"]
+    return out
+
+
 def mean_results(piles: list[dict]) -> dict:
     """The ensemble in the shape of one pile's results, for the figures: the mean of
     every numeric key with its std as ``<key>_std``, and the same of every number of
