@@ -363,8 +363,10 @@ def test_a_large_gravity_change_is_flagged_not_elastic(reference, small_cfg, tmp
     data = json.loads((out / "analysis.json").read_text())
     changed = data["opened"] + data["closed"] + data["sliding_after"]
     assert changed > 0.02 * data["contacts_before"] and data["elastic_response"] is False
-    assert data["warnings"] == [
+    assert data["warnings"][0] == (
         f"response not elastic: {data['opened']} contacts opened, {data['closed']} closed, "
         f"{data['sliding_after']} slid (of {data['contacts_before']}); the elastic "
-        "constants are fitted to a partly plastic response"]
+        "constants are fitted to a partly plastic response")
+    # a 70 % reduction can also drive a mechanism of a frozen network: said, one line each
+    assert all(w.endswith("its predictions are NaN") for w in data["warnings"][1:])
     assert f"warning: {data['warnings'][0]}" in printed.splitlines()
