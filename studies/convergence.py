@@ -337,7 +337,8 @@ def markdown(study: dict, figures: dict) -> str:
               f"Right: the between-pile std over the std at {ref} D_max (filled, error bars "
               f"+- std / sqrt(2 (n - 1))), the mean per-pile error over the same (open, "
               f"where carried), and the reference (W / {ref})^(-1/2) (dashed). All "
-              f"dimensionless.", "",
+              f"dimensionless; the paper's per-slice strain fluctuation, which scatters by "
+              f"its own size, only in the table.", "",
               "## (c) All widths combined", "",
               "Where the widths agree (chi2 near its degrees of freedom), their ensembles "
               "are independent samples of one material and their means combine with "
@@ -426,7 +427,9 @@ def fig_width(rows: list[dict], path: Path, reference) -> Path:
     from matplotlib.figure import Figure
     from matplotlib.ticker import NullLocator
 
-    keys = list(dict.fromkeys(r["key"] for r in rows))
+    # the paper's per-slice fluctuation scatters by its own size (it divides by slice
+    # strains near zero): in the table, not on these axes
+    keys = [k for k in dict.fromkeys(r["key"] for r in rows) if k != "strain_fluctuation"]
     widths = sorted({r["width"] for r in rows})
     with _rc():
         fig = Figure(figsize=(10.5, 4.4), layout="constrained")
