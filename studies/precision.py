@@ -1,8 +1,8 @@
 """The precision of the elastic constants: the estimators on synthetic increments with a
 known answer, and the jackknife errors of one pile against the scatter between piles.
 
-    .venv/bin/python studies/precision.py [--draws 1000] [--ensemble results/convergence/width_25]
-        [--out results/precision] [--docs docs]
+    .venv/bin/python studies/precision.py [--draws 1000]
+        [--ensembles results/convergence/width_25 ...] [--out results/precision] [--docs docs]
 
 (a) Synthetic: on the geometry of a real pile (tests/data/pile_seed1_before.npz, seed 1 of
     the paper's ensemble), ``--draws`` draws of the continuum solution for known C22 and nu
@@ -12,8 +12,9 @@ known answer, and the jackknife errors of one pile against the scatter between p
     scatter between draws and the rms of the jackknife errors. The bias of the debiased
     primary moduli is also given with the compliance as a control variate (it removes the
     noise that is linear in the strain, which has zero mean).
-(b) Real piles: for the ensemble in ``--ensemble`` (the piles' run files, re-measured here
-    with K = 2, 3, 4, 6, 8, 12 jackknife columns), the rms of the piles' jackknife errors
+(b) Real piles: for each ensemble in ``--ensembles`` (default: the four widths of
+    studies/convergence.py that exist; the piles' run files, re-measured here with
+    K = 2, 4, 8, 16, 32 jackknife columns), the rms of the piles' jackknife errors
     against the standard deviation between the piles, per key: with calibrated errors the
     ratio is 1 within its own uncertainty (1 / sqrt(2 (n - 1)) for n piles).
 
@@ -27,6 +28,7 @@ import argparse
 import dataclasses
 import datetime
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -50,7 +52,7 @@ KEYS = ("compliance_22", "C22", "youngs_modulus", "poisson_ratio", "C22_fig4_slo
         "youngs_modulus_slice_mean")
 REAL_KEYS = ("youngs_modulus", "C22", "C12", "poisson_ratio", "strain_fluctuation_robust",
              "youngs_modulus_fig4_slope")
-COLUMNS = (2, 3, 4, 6, 8, 12)
+COLUMNS = (2, 4, 8, 16, 32)
 
 
 def fields(pos, radius, width, d, tess, options=Options()):
@@ -170,17 +172,16 @@ def markdown(result: dict, command: str) -> str:
                          f"{100 * r['bias_sem']:.2f} % | {deb} | {cv} | "
                          f"{100 * r['scatter']:.1f} % | {100 * r['jackknife_rms']:.1f} % |")
         lines.append("")
-    real = result.get("real")
-    if real:
-        lines += [f"**Real piles** ({real['piles']} elastic piles of `{result['ensemble']}`): "
-                  f"rms of the piles' jackknife errors / standard deviation between the "
-                  f"piles, for K jackknife columns (1 within +-{real['ratio_uncertainty']:.2f} "
-                  f"for calibrated errors):", "",
+    for name, real in result.get("real", {}).items():
+        lines += [f"**Real piles** ({real['piles']} elastic piles of `{name}`): rms of the "
+                  f"piles' jackknife errors / standard deviation between the piles, for K "
+                  f"jackknife columns (1 within +-{real['ratio_uncertainty']:.2f} for "
+                  f"calibrated errors):", "",
                   "| key | mean | std between piles | " + " | ".join(
                       f"K = {k}" for k in COLUMNS) + " |",
                   "|---|---|---|" + "---|" * len(COLUMNS)]
         for key, row in real["keys"].items():
-            ref = row[4]
+            ref = row[COLUMNS[1]]
             lines.append(f"| `{key}` | {ref['mean']:.4g} | {ref['std']:.3g} | " + " | ".join(
                 f"{row[k]['ratio']:.2f}" for k in COLUMNS) + " |")
         lines.append("")
@@ -190,7 +191,8 @@ def markdown(result: dict, command: str) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--draws", type=int, default=1000)
-    ap.add_argument("--ensemble", default=str(ROOT / "results" / "convergence" / "width_25"))
+    ap.add_argument("--ensembles", nargs="+", default=[
+        str(ROOT / "results" / "convergence" / f"width_{w}") for w in (25, 50, 100, 200)])
     ap.add_argument("--out", default=str(ROOT / "results" / "precision"))
     ap.add_argument("--docs", default=str(ROOT / "docs"))
     args = ap.parse_args(argv)
@@ -198,12 +200,13 @@ def main(argv=None) -> int:
         ap.error(f"--draws must be >= 2, got {args.draws}")
     t0 = time.perf_counter()
     result = {"date": datetime.date.today().isoformat(), "synthetic": synthetic_study(args.draws),
-              "ensemble": args.ensemble}
-    ens = Path(args.ensemble)
-    if any(ens.glob("seed_*/run.h5")):
-        result["real"] = real_study(ens)
-    else:
-        print(f"{ens}: no piles; the real-pile part is left out", file=sys.stderr)
+              "real": {}}
+    for name in args.ensembles:
+        ens = Path(name)
+        if any(ens.glob("seed_*/run.h5")):
+            result["real"][os.path.relpath(ens, ROOT)] = real_study(ens)
+        else:
+            print(f"{ens}: no piles; left out", file=sys.stderr)
     result["wall_s"] = time.perf_counter() - t0
     command = "python studies/precision.py " + " ".join(argv if argv is not None else sys.argv[1:])
     out, docs = Path(args.out), Path(args.docs)
