@@ -157,7 +157,11 @@ def test_interrupted_run_resumes_after_the_last_saved_stage(small_cfg, tmp_path)
     cfg.write_text(SMALL.read_text().replace("hold_time = 0.005", "hold_time = 0.3"))
     out, full = tmp_path / "run", tmp_path / "full"
     args = ["run", str(cfg), "--backend", "lammps", "--quiet", "--out"]
-    proc = subprocess.Popen([sys.executable, "-m", "diskpile", *args, str(out)])
+    # the child gets the default SIGINT even where this test runs with SIGINT ignored (a
+    # background job of a non-interactive shell), where Python would raise no
+    # KeyboardInterrupt and the run would finish (exit 0)
+    proc = subprocess.Popen([sys.executable, "-m", "diskpile", *args, str(out)],
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     progress = out / "lammps" / PROGRESS
     deadline = time.monotonic() + 300
     while not (progress.exists() and "relax" in json.loads(progress.read_text())["saved"]):
