@@ -4,8 +4,8 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: test bench bench-peers reproduce reproduce-ensemble study-convergence study-precision \
-	clean venv
+.PHONY: test lint bench bench-peers reproduce reproduce-ensemble study-convergence \
+	study-precision clean venv
 
 venv: $(STAMP)
 
@@ -17,6 +17,10 @@ $(STAMP): pyproject.toml
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+
+# pyflakes, syntax and line length (pyproject.toml [tool.ruff])
+lint: $(STAMP)
+	$(BIN)/ruff check src tests studies benchmarks
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/engine.py --write BENCHMARKS.md
