@@ -35,7 +35,7 @@ from .frame import Frame
 from .io import Run, load_run
 from .measure import elastic, fabric, profiles, strain, stress
 from .measure.tessellation import Tessellation
-from .results import PAIRED, PREDICTED
+from .results import PAIRED, PAIRED_TAIL, PREDICTED
 from .theory import frozen, moduli
 
 #: sliding: |ft| at least this fraction of mu fn
@@ -136,15 +136,6 @@ def _measure(before: Frame, after: Frame, geo: _Geometry) -> tuple[dict, list, _
     for k, p in se.items():
         for c, v in zip(slice_ids(p), p.value):
             e_sl[k][idx[c]] = v
-    # strain fluctuation per slice: mean |E22_disk - slice mean| / |slice mean|
-    k_of = np.floor(y / width).astype(int)
-    fluct = np.full(len(sl.centre), np.nan)
-    for s, c in enumerate(slice_ids(sl)):
-        m = (k_of == c) & ok
-        if m.any() and np.isfinite(e_sl["delaunay"][s]):
-            fluct[s] = np.mean(np.abs(e22["delaunay"][m] - e_sl["delaunay"][s])) / \
-                abs(e_sl["delaunay"][s])
-
     if interior.sum() < 3:
         raise ValueError(
             f"{interior.sum()} interior slice(s) of {options.slice_dmax:g} D_max in a pile "
@@ -191,6 +182,7 @@ def _measure(before: Frame, after: Frame, geo: _Geometry) -> tuple[dict, list, _
     full, loo = elastic.replicates(f, before.pos[:, 0], before.width, geo.columns)
     err = elastic.jackknife(loo, full)
     est = elastic.debias(full, err)
+    fluct = elastic.slice_fluctuation(f)[slice_ids(sl)]   # per slice, for the rows
 
     def worst(value, ref):
         return float(np.max(np.abs(value[interior] / ref[interior] - 1.0)))
@@ -279,9 +271,9 @@ def _prediction_keys(name: str, numbers: dict) -> dict:
     out = {f"{k}_{name}": numbers[k] for k in PREDICTED}
     out |= {f"{k}_{name}_err": numbers[f"{k}_err"] for k in PREDICTED}
     for k in PAIRED:
-        tail = "" if k == "youngs_modulus" else f"_{k}"
-        out[f"ratio_measured_to_{name}{tail}"] = numbers["ratio_measured_to"][k]
-        out[f"ratio_measured_to_{name}{tail}_err"] = numbers["ratio_measured_to_err"][k]
+        key = f"ratio_measured_to_{name}{PAIRED_TAIL[k]}"
+        out[key] = numbers["ratio_measured_to"][k]
+        out[f"{key}_err"] = numbers["ratio_measured_to_err"][k]
     out[f"displacement_difference_{name}"] = numbers["displacement_difference"]
     out[f"stress_difference_{name}"] = numbers["stress_difference"]
     return out
@@ -374,8 +366,6 @@ def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, 
         "area_fraction": gamma,
         "contacts_per_disk": k_contacts,
         "contacts_per_disk_with_base": 2 * disk.sum() / before.n + before.base.sum() / before.n,
-        "slope_dsigma11": fits["dsigma11"]["slope"], "slope_dsigma22": fits["dsigma22"]["slope"],
-        "slope_dE22": fits["dE22"]["slope"],
         "slope_dE22_voronoi": fits["dE22_voronoi"]["slope"],
         "slope_dE22_paper_formula": fits["dE22_paper_formula"]["slope"],
         "slope_dE22_displacement_profile": fits["dE22_displacement_profile"]["slope"],
@@ -389,7 +379,7 @@ def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, 
         "poisson_ratio_coarse_grained": dem["poisson_ratio_coarse_grained"],
         "youngs_modulus_coarse_grained": dem["youngs_modulus_coarse_grained"],
         **{k: v for k, v in dem.items() if k.startswith("slice_deviation_")},
-        **{k: v for k, v in dem.items() if k in elastic.KEYS or k[:-4] in elastic.KEYS},
+        **{k: dem[k] for k in raw.full}, **{f"{k}_err": dem[f"{k}_err"] for k in raw.full},
         "jackknife_columns": geo.columns,
         "youngs_modulus_si": E * stress_unit, "youngs_modulus_si_err": dem["youngs_modulus_err"]
         * stress_unit,

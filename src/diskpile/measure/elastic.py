@@ -51,16 +51,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["COLUMN_DMAX", "KEYS", "PRIMARY_MODULI", "Fields", "column_count", "columns_of",
-           "debias", "estimate", "jackknife", "line", "replicates", "with_errors"]
+from .profiles import fit_line
 
-#: the keys of :func:`estimate`, in order
-KEYS = ("slope_dsigma11", "slope_dsigma22", "slope_dE22", "poisson_ratio", "compliance_22",
-        "C22", "C12", "youngs_modulus", "C22_fig4_slope", "C12_fig4_slope",
-        "poisson_ratio_fig4_slope", "youngs_modulus_fig4_slope", "C22_reverse_regression",
-        "youngs_modulus_reverse_regression", "C22_displacement_profile",
-        "youngs_modulus_displacement_profile", "youngs_modulus_slice_mean",
-        "strain_fluctuation", "strain_fluctuation_robust")
+__all__ = ["COLUMN_DMAX", "PRIMARY_MODULI", "Fields", "column_count", "columns_of",
+           "debias", "estimate", "jackknife", "replicates", "slice_fluctuation",
+           "with_errors"]
 
 #: the moduli proportional to 1 / compliance, debiased by :func:`debias`
 PRIMARY_MODULI = ("C22", "C12", "youngs_modulus")
@@ -104,18 +99,42 @@ class Fields:
         return np.floor(self.y / self.slice_width).astype(int)
 
 
-def line(x: np.ndarray, v: np.ndarray) -> tuple[float, float]:
-    """(slope, intercept) of the least-squares line v = slope x + intercept."""
-    xm = x.mean()
-    slope = float(np.sum((x - xm) * (v - v.mean())) / np.sum((x - xm) ** 2))
-    return slope, float(v.mean() - slope * xm)
-
-
 def _slice_means(ids, values, weights, n_slices):
     w = np.bincount(ids, weights=weights, minlength=n_slices)
     s = np.bincount(ids, weights=weights * values, minlength=n_slices)
     with np.errstate(invalid="ignore", divide="ignore"):
         return s / w, w
+
+
+def _strain_slices(f: Fields, keep: np.ndarray):
+    """(slice id of each disk clipped to the grid, the grid's size, dE22 with 0 where
+    undefined, the strain weights of the kept disks, the slice means of dE22 and their
+    summed weights)."""
+    ids = f.slice_of
+    ns = len(f.interior)
+    ok = np.isfinite(f.e22)
+    we = np.where(keep & (ids >= 0) & (ids < ns) & ok, f.mesh_area, 0.0)
+    ids_c = np.clip(ids, 0, ns - 1)
+    e22 = np.where(ok, f.e22, 0.0)
+    e_s, wsum = _slice_means(ids_c, e22, we, ns)
+    return ids_c, ns, e22, we, e_s, wsum
+
+
+def _deviation(ids_c, ns, e22, we, e_s):
+    """(S,) per slice, the mean over its counted disks of |dE22 - slice mean|, and the
+    number of those disks."""
+    counted = (we > 0).astype(float)
+    return _slice_means(ids_c, np.abs(e22 - e_s[ids_c]), counted, ns)
+
+
+def slice_fluctuation(f: Fields) -> np.ndarray:
+    """(S,) the paper's strain fluctuation of every slice of the grid: the mean
+    |dE22_disk - slice mean| over the slice's disks / |slice mean| (NaN for a slice
+    without strain)."""
+    ids_c, ns, e22, we, e_s, _ = _strain_slices(f, np.ones(len(f.y), bool))
+    mad, _ = _deviation(ids_c, ns, e22, we, e_s)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return mad / np.abs(e_s)
 
 
 def estimate(f: Fields, keep: np.ndarray | None = None) -> dict[str, float]:
@@ -126,30 +145,24 @@ def estimate(f: Fields, keep: np.ndarray | None = None) -> dict[str, float]:
         named in the module docstring, and the two strain fluctuations.
     """
     keep = np.ones(len(f.y), bool) if keep is None else keep
-    ids = f.slice_of
-    ns = len(f.interior)
-    inside = (ids >= 0) & (ids < ns)
-    ids_c = np.clip(ids, 0, ns - 1)
-    ws = np.where(keep & inside, f.cell_area, 0.0)
-    ok = np.isfinite(f.e22)
-    we = np.where(keep & inside & ok, f.mesh_area, 0.0)
-    e22 = np.where(ok, f.e22, 0.0)
+    ids_c, ns, e22, we, e_s, wsum = _strain_slices(f, keep)
+    ws = np.where(keep & (f.slice_of >= 0) & (f.slice_of < ns), f.cell_area, 0.0)
     s11, _ = _slice_means(ids_c, f.stress[:, 0], ws, ns)
     s22, _ = _slice_means(ids_c, f.stress[:, 1], ws, ns)
     yw, _ = _slice_means(ids_c, f.y, ws, ns)
-    e_s, wsum = _slice_means(ids_c, e22, we, ns)
     use = f.interior & (wsum > 0) & np.isfinite(s22)
     y = yw[use] / f.d_max
-    b11, _ = line(y, s11[use])
-    b22, _ = line(y, s22[use])
-    be, ae = line(y, e_s[use])
+    b11 = fit_line(y, s11[use]).slope
+    b22 = fit_line(y, s22[use]).slope
+    e_fit = fit_line(y, e_s[use])
+    be, ae = e_fit.slope, e_fit.intercept
     nu = b11 / b22
     c22, c12 = b22 / be, b11 / be
     compliance = be / b22
-    c22_f4, _ = line(e_s[use], s22[use])
-    c12_f4, _ = line(e_s[use], s11[use])
+    c22_f4 = fit_line(e_s[use], s22[use]).slope
+    c12_f4 = fit_line(e_s[use], s11[use]).slope
     nu_f4 = c12_f4 / c22_f4
-    rev22 = 1.0 / line(s22[use], e_s[use])[0]
+    rev22 = 1.0 / fit_line(s22[use], e_s[use]).slope
     # displacement profile: u_y quadratic over the interior disks, dE22/dy = 2 c2 (per D_max)
     m = f.inner & keep
     c2 = np.polyfit(f.y[m] / f.d_max, f.uy[m] / f.d_max, 2)[0]
@@ -159,9 +172,7 @@ def estimate(f: Fields, keep: np.ndarray | None = None) -> dict[str, float]:
         nu_s = s11[use] / s22[use]
         e_slice = (1 - nu_s**2) * s22[use] / e_s[use]
     # strain fluctuation: per-disk |E22 - slice mean|, per slice and as a ratio of means
-    dev = np.abs(e22 - e_s[ids_c])
-    counted = (we > 0).astype(float)
-    mad, count = _slice_means(ids_c, dev, counted, ns)
+    mad, count = _deviation(ids_c, ns, e22, we, e_s)
     with np.errstate(invalid="ignore", divide="ignore"):
         fluct = mad[use] / np.abs(e_s[use])
     fitted = np.abs(be * y + ae)
