@@ -26,7 +26,7 @@ from numbers import Real
 from .errors import DiskpileError
 
 __all__ = ["ENSEMBLE", "ENTRY", "FIELDS", "GROUPS", "HEADLINE", "MEASURED", "NESTED",
-           "PAIRED", "PAPER", "PREDICTED", "UNITS", "Field", "ResultsError", "check",
+           "PAIRED", "PAIRED_TAIL", "PAPER", "PREDICTED", "UNITS", "Field", "ResultsError", "check",
            "check_ensemble", "field", "markdown", "paper_value"]
 
 
@@ -113,6 +113,8 @@ _PAIRED_TAILS = (("youngs_modulus", "", "E'"), ("poisson_ratio", "_poisson_ratio
 PREDICTED = tuple(k for k, _, _ in _PREDICTED)
 #: the constants compared pile by pile with a prediction (ratio measured / predicted)
 PAIRED = tuple(k for k, _, _ in _PAIRED_TAILS)
+#: the tail of each paired constant's ratio key, ``ratio_measured_to_<prediction><tail>``
+PAIRED_TAIL = {k: tail for k, tail, _ in _PAIRED_TAILS}
 
 
 def _prediction(name: str, what: str) -> list[Field]:

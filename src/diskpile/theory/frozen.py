@@ -536,8 +536,8 @@ def solve_unilateral(frame: Frame, dg: float, law=None, *, max_iter: int = 50,
     net_kw = {k: kw.pop(k) for k in NETWORK_KEYS if k in kw}
     sliding = net_kw.get("sliding", "normal")
     c = len(frame.i)
-    drop = _mask("drop", net_kw.pop("drop", None), c).copy()
-    free = _mask("free", net_kw.pop("free", None), c).copy()
+    drop = _mask("drop", net_kw.pop("drop", None), c)
+    free = _mask("free", net_kw.pop("free", None), c)
     _, _, mu, mu_base = _law_values(law, *(net_kw.get(k) for k in ("kn", "kt", "mu",
                                                                      "mu_base")))
     mu_c = np.where(frame.base, mu_base, mu)
@@ -553,9 +553,10 @@ def solve_unilateral(frame: Frame, dg: float, law=None, *, max_iter: int = 50,
         over = net.keep & ~tension & (net.kt > 0) & (np.abs(ft1) > mu_c * fn1)
         if not (tension.any() or over.any()):
             break
-        opened |= _worst_per_disk(frame, tension, -fn1)
-        freed |= _worst_per_disk(frame, over & ~tension, np.abs(ft1) - mu_c * fn1) \
-            if not tension.any() else False
+        if tension.any():
+            opened |= _worst_per_disk(frame, tension, -fn1)
+        else:
+            freed |= _worst_per_disk(frame, over, np.abs(ft1) - mu_c * fn1)
     else:
         raise FrozenError(f"frozen network: unilateral iteration still changing contacts "
                           f"after max_iter = {max_iter} solves")
