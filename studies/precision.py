@@ -35,15 +35,12 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "tests"))
+from diskpile.analysis import Options, elastic_fields
+from diskpile.io import atomic_write_text
+from diskpile.measure import elastic, strain, synthetic
+from diskpile.measure.tessellation import Tessellation
 
-from diskpile.analysis import Options, increments  # noqa: E402
-from diskpile.config import loads  # noqa: E402
-from diskpile.frame import Frame  # noqa: E402
-from diskpile.io import atomic_write_text, load_run  # noqa: E402
-from diskpile.measure import elastic, strain, synthetic  # noqa: E402
-from diskpile.measure.tessellation import Tessellation  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 GEOMETRY = ROOT / "tests" / "data" / "pile_seed1_before.npz"
 C22, NU = 1.0e4, 0.4
@@ -118,22 +115,15 @@ def synthetic_study(draws: int) -> dict:
 def real_study(folder: Path, options=Options()) -> dict:
     per_k: dict[int, list[tuple[dict, dict]]] = {k: [] for k in COLUMNS}
     seeds = []
+    # the piles the ensemble left out (response not elastic), from its results.json
+    excluded = json.loads((folder / "results.json").read_text()).get("excluded", {}) \
+        if (folder / "results.json").exists() else {}
     for path in sorted(folder.glob("seed_*/run.h5"), key=lambda p: int(p.parent.name[5:])):
-        report = path.parent / "report" / "results.json"
-        if report.exists() and not json.loads(report.read_text()).get("elastic_response", True):
+        seed = int(path.parent.name[5:])
+        if str(seed) in excluded:
             continue
-        run = load_run(path)
-        cfg = loads(run.config)
-        st_b, st_a = run.stages["before"], run.stages["after"]
-        before = Frame.from_state(st_b.state, float(st_b.attrs["gravity"]))
-        after = Frame.from_state(st_a.state, float(st_a.attrs["gravity"]))
-        tess = Tessellation.from_frame(before)
-        f0, _ = fields(before.pos, before.radius, before.width, cfg.d_max, tess, options)
-        u, dsig, grad = increments(before, after, tess)
-        f = dataclasses.replace(f0, stress=np.stack([dsig[:, 0, 0], dsig[:, 1, 1]], 1)
-                                / cfg.units.stress2d,
-                                e22=strain.symmetric(grad)[:, 1, 1], uy=u[:, 1])
-        seeds.append(int(path.parent.name[5:]))
+        f, before = elastic_fields(path, options)
+        seeds.append(seed)
         for k in COLUMNS:
             full, loo = elastic.replicates(f, before.pos[:, 0], before.width, k)
             err = elastic.jackknife(loo, full)

@@ -75,6 +75,7 @@ class _Geometry:
     h: float
     gamma: float
     inner: np.ndarray       # (N,) disks whose centres lie between the interior margins
+    gamma_interior: float   # area fraction of the interior disks [-]
     rho_interior: float     # areal density of the interior [kg/m^2]
     h_mass: float           # height of a uniform interior-density layer of the pile's mass [m]
     d_max: float
@@ -172,13 +173,7 @@ def _measure(before: Frame, after: Frame, geo: _Geometry) -> tuple[dict, list, _
     fits["C22_cg"] = _fit(e_sl["delaunay"][interior], cg[interior, 1, 1] / unit)
     nu_cg = fits["dsigma11_cg"]["slope"] / fits["dsigma22_cg"]["slope"]
     # the estimators (measure.elastic) on a dense slice grid, with jackknife errors
-    n_grid = int(slice_ids(sl).max()) + 1
-    interior_grid = np.zeros(n_grid, bool)
-    interior_grid[slice_ids(sl)[interior]] = True
-    f = elastic.Fields(y=y, stress=np.stack([dsig[:, 0, 0], dsig[:, 1, 1]], 1) / unit,
-                       cell_area=tess.area, e22=e22["delaunay"], mesh_area=tess.mesh_area,
-                       uy=u[:, 1], inner=geo.inner, slice_width=width,
-                       interior=interior_grid, d_max=d_max)
+    f = _fields(before, u, dsig, e22["delaunay"], geo)
     full, loo = elastic.replicates(f, before.pos[:, 0], before.width, geo.columns)
     err = elastic.jackknife(loo, full)
     est = elastic.debias(full, err)
@@ -291,29 +286,21 @@ def contact_changes(before: Frame, after: Frame, mu: float, mu_base: float) -> d
             "sliding_after": int(np.sum((after.fn > 0) & (np.abs(after.ft) >= SLIDING * cap)))}
 
 
-def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, list]:
-    """Analyse the "before"/"after" stages of a run.
-
-    Returns:
-        (results dict, per-slice rows). Every number carries its unit in its key or in
-        ``results["units"]``.
-    """
+def _frames(run: Run | str | Path) -> tuple[RunConfig, Frame, Frame]:
+    """(the configuration, the "before" and "after" Frames) of a run (file)."""
     run = run if isinstance(run, Run) else load_run(run)
-    cfg: RunConfig = loads(run.config)
     for name in ("before", "after"):
         if name not in run.stages:
             raise ValueError(f"{run.path}: no stage {name!r}; run the whole protocol first")
-    g_b = float(run.stages["before"].attrs["gravity"])
-    g_a = float(run.stages["after"].attrs["gravity"])
-    before = Frame.from_state(run.stages["before"].state, g_b)
-    after = Frame.from_state(run.stages["after"].state, g_a)
-    law = cfg.contact_law()
-    units = cfg.units
-    d_max = cfg.d_max
-    stress_unit = units.stress2d
+    before, after = (Frame.from_state(run.stages[s].state, float(run.stages[s].attrs["gravity"]))
+                     for s in ("before", "after"))
+    return loads(run.config), before, after
 
+
+def _geometry(before: Frame, cfg: RunConfig, options: Options) -> _Geometry:
+    """The tessellation, pile height, interior and densities of the "before" Frame."""
+    d_max = cfg.d_max
     tess = Tessellation.from_frame(before)
-    struct = fabric.structure(before, tess=tess)
     h = float(np.sum(tess.top_length * (before.pos[:, 1] + before.radius))
               / tess.top_length.sum())
     gamma = strain.area_fraction(tess, before.radius)
@@ -323,9 +310,54 @@ def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, 
         if inner.any() else gamma
     rho_in = cfg.particles.areal_density * gamma_in
     h_mass = float(before.mass.sum() / (rho_in * before.width))
-    geo = _Geometry(tess, h, gamma, inner, rho_in, h_mass, d_max, stress_unit, options,
-                    elastic.column_count(before.width / d_max))
+    return _Geometry(tess, h, gamma, inner, gamma_in, rho_in, h_mass, d_max,
+                     cfg.units.stress2d, options, elastic.column_count(before.width / d_max))
+
+
+def _fields(before: Frame, u, dsig, e22, geo: _Geometry) -> elastic.Fields:
+    """The estimators' per-disk fields (:class:`elastic.Fields`) of the increments ``u``
+    (N, 2) [m], ``dsig`` (N, 2, 2) [N/m] and ``e22`` (N,) [-], on the dense slice grid
+    whose interior follows the analysis' margins."""
+    d_max, options = geo.d_max, geo.options
+    width = options.slice_dmax * d_max
+    y = before.pos[:, 1]
+    centre = (np.arange(int(np.floor(y.max() / width)) + 1) + 0.5) * width
+    interior = (centre >= options.exclude_base_dmax * d_max) & \
+               (centre <= geo.h - options.exclude_top_dmax * d_max)
+    return elastic.Fields(y=y, stress=np.stack([dsig[:, 0, 0], dsig[:, 1, 1]], 1)
+                          / geo.stress_unit, cell_area=geo.tess.area, e22=e22,
+                          mesh_area=geo.tess.mesh_area, uy=u[:, 1], inner=geo.inner,
+                          slice_width=width, interior=interior, d_max=d_max)
+
+
+def elastic_fields(run: Run | str | Path, options: Options = Options()
+                   ) -> tuple[elastic.Fields, Frame]:
+    """The estimators' fields of a run's gravity change as :func:`analyse` measures them
+    (for studies of the estimators, e.g. studies/precision.py), and the "before" Frame."""
+    cfg, before, after = _frames(run)
+    geo = _geometry(before, cfg, options)
+    u, dsig, grad = increments(before, after, geo.tess)
+    return _fields(before, u, dsig, strain.symmetric(grad)[:, 1, 1], geo), before
+
+
+def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, list]:
+    """Analyse the "before"/"after" stages of a run.
+
+    Returns:
+        (results dict, per-slice rows). Every number carries its unit in its key or in
+        ``results["units"]``.
+    """
+    cfg, before, after = _frames(run)
+    law = cfg.contact_law()
+    units = cfg.units
+    d_max = cfg.d_max
+    stress_unit = units.stress2d
+    geo = _geometry(before, cfg, options)
+    tess, h, gamma, gamma_in = geo.tess, geo.h, geo.gamma, geo.gamma_interior
+    rho_in, h_mass = geo.rho_interior, geo.h_mass
+    struct = fabric.structure(before, tess=tess)
     dem, rows, raw = _measure(before, after, geo)
+    g_b, g_a = before.gravity, after.gravity
     dg = g_a - g_b
     frz, frozen_info = _predicted(before, lambda: frozen.solve(before, dg, law), geo, raw)
     # the unilateral network releases the forces of opened contacts, which carry the rest
