@@ -261,14 +261,15 @@ def test_unilateral_reference_pile_under_a_large_reduction(reference):
     """dg = -3 (g 10 -> 7): the bilateral network puts 2 contacts in tension and 10 over
     their cap. Both tensile contacts belong to disk 0, a disk on the base pressed down by
     one neighbour; opened one per solve, the first leaves it on its base contact, free to
-    roll: that zero mode carries the rest state's own imbalance (released with the opened
-    force), a residual of a few 1e-5, accepted with max_residual = 1e-4."""
+    roll: that local zero mode carries the rest state's own imbalance (released with the
+    opened force), which no equilibrium carries: it is counted as lost load, not as
+    residual, so the solve is exact on the rest (before that rule: a residual of a few
+    1e-5, accepted only with max_residual = 1e-4)."""
     before = Frame.from_state(reference.stages["before"].state, 10.0)
     dg = -3.0
     bi = frozen.solve(before, dg, LAW)
-    with pytest.raises(frozen.FrozenError, match="residual"):
-        frozen.solve_unilateral(before, dg, LAW)
-    uni = frozen.solve_unilateral(before, dg, LAW, max_residual=1e-4)
+    uni = frozen.solve_unilateral(before, dg, LAW)
+    assert uni.residual < 1e-9 and 1e-6 < uni.lost_load < 1e-3
     assert uni.opened.any() and uni.freed.any() and uni.iterations >= 2
     assert not np.any(uni.opened & uni.freed) and not np.any(uni.keep & uni.opened)
     mu_c = np.where(before.base, LAW.mu_base, LAW.mu)
@@ -283,7 +284,6 @@ def test_unilateral_reference_pile_under_a_large_reduction(reference):
     supported[uni.unsupported] = False
     # the rolling disk 0 keeps the rest state's imbalance (~7e-5 of its weight)
     assert np.abs(balance(before, uni, dg)[supported]).max() < 1e-3 * before.mass.max() * 10
-    assert 1e-6 < uni.residual < 1e-4
     # softer: the load does at least the bilateral work
     f = frozen.load(before, dg)
     assert f @ uni.dq >= (1 - 1e-9) * (f @ bi.dq) > 0

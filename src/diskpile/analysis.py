@@ -68,7 +68,7 @@ def _fit(x, v):
 
 
 @dataclass(frozen=True)
-class _Geometry:
+class Geometry:
     """What the measurement of a frame pair needs besides the frames."""
 
     tess: Tessellation
@@ -108,7 +108,7 @@ class _Raw:
     dsig: np.ndarray
 
 
-def _measure(before: Frame, after: Frame, geo: _Geometry) -> tuple[dict, list, _Raw]:
+def _measure(before: Frame, after: Frame, geo: Geometry) -> tuple[dict, list, _Raw]:
     """Increments, slice profiles, interior fits and elastic constants of one frame pair
     (the DEM's "after", or a prediction of it); returns (numbers, per-slice rows, the raw
     estimates for paired comparisons)."""
@@ -173,7 +173,7 @@ def _measure(before: Frame, after: Frame, geo: _Geometry) -> tuple[dict, list, _
     fits["C22_cg"] = _fit(e_sl["delaunay"][interior], cg[interior, 1, 1] / unit)
     nu_cg = fits["dsigma11_cg"]["slope"] / fits["dsigma22_cg"]["slope"]
     # the estimators (measure.elastic) on a dense slice grid, with jackknife errors
-    f = _fields(before, u, dsig, e22["delaunay"], geo)
+    f = fields(before, u, dsig, e22["delaunay"], geo)
     full, loo = elastic.replicates(f, before.pos[:, 0], before.width, geo.columns)
     err = elastic.jackknife(loo, full)
     est = elastic.debias(full, err)
@@ -216,7 +216,7 @@ UNILATERAL_RESIDUAL = 1e-3
 
 
 
-def _predicted(before: Frame, solve, geo: _Geometry, dem: _Raw) -> tuple[dict, dict]:
+def _predicted(before: Frame, solve, geo: Geometry, dem: _Raw) -> tuple[dict, dict]:
     """A frozen network's prediction (``solve()`` -> :class:`frozen.FrozenResponse`)
     measured as the DEM's increments and compared with the DEM pile by pile.
 
@@ -286,7 +286,7 @@ def contact_changes(before: Frame, after: Frame, mu: float, mu_base: float) -> d
             "sliding_after": int(np.sum((after.fn > 0) & (np.abs(after.ft) >= SLIDING * cap)))}
 
 
-def _frames(run: Run | str | Path) -> tuple[RunConfig, Frame, Frame]:
+def frames(run: Run | str | Path) -> tuple[RunConfig, Frame, Frame]:
     """(the configuration, the "before" and "after" Frames) of a run (file)."""
     run = run if isinstance(run, Run) else load_run(run)
     for name in ("before", "after"):
@@ -297,7 +297,7 @@ def _frames(run: Run | str | Path) -> tuple[RunConfig, Frame, Frame]:
     return loads(run.config), before, after
 
 
-def _geometry(before: Frame, cfg: RunConfig, options: Options) -> _Geometry:
+def geometry(before: Frame, cfg: RunConfig, options: Options) -> Geometry:
     """The tessellation, pile height, interior and densities of the "before" Frame."""
     d_max = cfg.d_max
     tess = Tessellation.from_frame(before)
@@ -310,20 +310,28 @@ def _geometry(before: Frame, cfg: RunConfig, options: Options) -> _Geometry:
         if inner.any() else gamma
     rho_in = cfg.particles.areal_density * gamma_in
     h_mass = float(before.mass.sum() / (rho_in * before.width))
-    return _Geometry(tess, h, gamma, inner, gamma_in, rho_in, h_mass, d_max,
-                     cfg.units.stress2d, options, elastic.column_count(before.width / d_max))
+    return Geometry(tess, h, gamma, inner, gamma_in, rho_in, h_mass, d_max,
+                    cfg.units.stress2d, options, elastic.column_count(before.width / d_max))
 
 
-def _fields(before: Frame, u, dsig, e22, geo: _Geometry) -> elastic.Fields:
-    """The estimators' per-disk fields (:class:`elastic.Fields`) of the increments ``u``
-    (N, 2) [m], ``dsig`` (N, 2, 2) [N/m] and ``e22`` (N,) [-], on the dense slice grid
-    whose interior follows the analysis' margins."""
+def slice_grid(y: np.ndarray, geo: Geometry) -> tuple[float, np.ndarray]:
+    """The estimators' dense slice grid for disk heights ``y`` (N,) [m]: (the slice width
+    [m], (S,) the slices whose centres lie between the analysis' margins)."""
     d_max, options = geo.d_max, geo.options
     width = options.slice_dmax * d_max
-    y = before.pos[:, 1]
     centre = (np.arange(int(np.floor(y.max() / width)) + 1) + 0.5) * width
     interior = (centre >= options.exclude_base_dmax * d_max) & \
                (centre <= geo.h - options.exclude_top_dmax * d_max)
+    return width, interior
+
+
+def fields(before: Frame, u, dsig, e22, geo: Geometry) -> elastic.Fields:
+    """The estimators' per-disk fields (:class:`elastic.Fields`) of the increments ``u``
+    (N, 2) [m], ``dsig`` (N, 2, 2) [N/m] and ``e22`` (N,) [-], on the dense slice grid
+    (:func:`slice_grid`)."""
+    d_max = geo.d_max
+    y = before.pos[:, 1]
+    width, interior = slice_grid(y, geo)
     return elastic.Fields(y=y, stress=np.stack([dsig[:, 0, 0], dsig[:, 1, 1]], 1)
                           / geo.stress_unit, cell_area=geo.tess.area, e22=e22,
                           mesh_area=geo.tess.mesh_area, uy=u[:, 1], inner=geo.inner,
@@ -334,10 +342,10 @@ def elastic_fields(run: Run | str | Path, options: Options = Options()
                    ) -> tuple[elastic.Fields, Frame]:
     """The estimators' fields of a run's gravity change as :func:`analyse` measures them
     (for studies of the estimators, e.g. studies/precision.py), and the "before" Frame."""
-    cfg, before, after = _frames(run)
-    geo = _geometry(before, cfg, options)
+    cfg, before, after = frames(run)
+    geo = geometry(before, cfg, options)
     u, dsig, grad = increments(before, after, geo.tess)
-    return _fields(before, u, dsig, strain.symmetric(grad)[:, 1, 1], geo), before
+    return fields(before, u, dsig, strain.symmetric(grad)[:, 1, 1], geo), before
 
 
 def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, list]:
@@ -347,12 +355,12 @@ def analyse(run: Run | str | Path, options: Options = Options()) -> tuple[dict, 
         (results dict, per-slice rows). Every number carries its unit in its key or in
         ``results["units"]``.
     """
-    cfg, before, after = _frames(run)
+    cfg, before, after = frames(run)
     law = cfg.contact_law()
     units = cfg.units
     d_max = cfg.d_max
     stress_unit = units.stress2d
-    geo = _geometry(before, cfg, options)
+    geo = geometry(before, cfg, options)
     tess, h, gamma, gamma_in = geo.tess, geo.h, geo.gamma, geo.gamma_interior
     rho_in, h_mass = geo.rho_interior, geo.h_mass
     struct = fabric.structure(before, tess=tess)

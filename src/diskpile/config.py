@@ -375,14 +375,22 @@ class UnitsConfig(Section):
 
 @dataclass(frozen=True)
 class DepositionConfig(Section):
-    """``[deposition]``: disks released layer by layer under gravity.
+    """``[deposition]``: disks released layer by layer under gravity, or an ordered lattice.
 
-    Each layer is placed at random non-overlapping positions in a band of height
-    ``band_dmax`` whose bottom lies ``gap_dmax`` above the current pile top, at rest. The
-    sizes of all ``particles.n`` disks are drawn once, in the configured fractions, and
-    shuffled; layer k takes the next ``per_layer`` of them (the last layer takes what is
-    left). The next layer is released once the maximum disk speed has fallen below
-    ``settle_speed`` or ``max_layer_time`` has passed since the last release.
+    With ``method = "random"`` (the paper's disordered pile) each layer is placed at random
+    non-overlapping positions in a band of height ``band_dmax`` whose bottom lies
+    ``gap_dmax`` above the current pile top, at rest. The sizes of all ``particles.n``
+    disks are drawn once, in the configured fractions, and shuffled; layer k takes the next
+    ``per_layer`` of them (the last layer takes what is left). The next layer is released
+    once the maximum disk speed has fallen below ``settle_speed`` or ``max_layer_time`` has
+    passed since the last release.
+
+    With ``method = "hex"`` or ``"square"`` (the ordered control) all disks are placed at
+    once as a lattice of whole rows resting on the base (:mod:`diskpile.lattice`: equal
+    disks only, ``box.width_dmax * D_max`` a whole number of diameters, ``particles.n`` a
+    multiple of the disks per row); the layer keys above are then unused. The lattice is
+    compressed laterally: its spacing in a row is ``a = d / (1 + lattice_compression)``,
+    so the periodic width becomes ``box.width_dmax * D_max / (1 + lattice_compression)``.
 
     Attributes
     ----------
@@ -396,6 +404,12 @@ class DepositionConfig(Section):
         Speed below which the pile counts as nearly settled [m/s], > 0.
     min_layer_time, max_layer_time : float
         Shortest and longest time between two releases [s].
+    method : {"random", "hex", "square"}
+        Layer-by-layer random deposition (default), or a hexagonal or square lattice.
+    lattice_compression : float
+        Relative overlap ``d / a - 1`` of neighbours in a lattice row [-], in [0, 0.01]
+        (default 2e-4): the lateral prestress that makes the in-row contacts carry force
+        (under gravity alone they carry none); lattice methods only.
     """
 
     key: ClassVar[str] = "deposition"
@@ -405,6 +419,8 @@ class DepositionConfig(Section):
     settle_speed: float = _field(0.03, POSITIVE)
     min_layer_time: float = _field(0.05, NON_NEGATIVE)
     max_layer_time: float = _field(0.3, POSITIVE)
+    method: Literal["random", "hex", "square"] = "random"
+    lattice_compression: float = _field(2e-4, Range(0.0, 0.01))
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -454,22 +470,57 @@ class RelaxConfig(Section):
 
 @dataclass(frozen=True)
 class PerturbConfig(Section):
-    """``[perturb]``: the gravity change applied to the pile at rest.
+    """``[perturb]``: the load increment applied to the pile at rest (the load case).
 
     Attributes
     ----------
+    case : {"gravity", "shear", "lateral", "point"}
+        The load case: "gravity" (the paper's: gravity times ``factor``), "shear" (a
+        horizontal gravity ``shear`` g added: a shear stress growing with depth),
+        "lateral" (the periodic width and every x scaled by 1 + ``strain`` at once,
+        gravity unchanged) or "point" (a force on the surface disk at ``point_x``:
+        stress propagation to the base).
     factor : float
-        New gravity / old gravity [-], > 0 (the paper: 0.9, a 10 % reduction).
+        New gravity / old gravity [-], > 0 (the paper: 0.9, a 10 % reduction); case
+        "gravity" only.
+    shear : float
+        Added horizontal gravity g_x / g [-], in [-0.2, 0.2], non-zero; case "shear" only.
+    strain : float
+        Relative change of the periodic width [-], in [-0.01, 0.01], non-zero (negative
+        compresses); case "lateral" only.
+    point_force, point_force_x : float
+        Downward and horizontal (+x) force on the loaded disk in units of the pile's mean
+        disk weight [-], each in [-100, 100], not both zero (default 5 and 0); case
+        "point" only.
+    point_x : float
+        Where the force acts, a fraction of the period [-], in [0, 1): the loaded disk is
+        the one whose top is highest among those the vertical x = point_x W crosses.
     mode : {"step", "ramp"}
-        Change at once, or linearly over ``ramp_time``.
+        Change at once, or linearly over ``ramp_time`` (cases "gravity", "shear" and
+        "point"; a lateral strain is applied at once).
     ramp_time : float
         Duration of the ramp [s], >= 0 (used with mode = "ramp").
     """
 
     key: ClassVar[str] = "perturb"
+    case: Literal["gravity", "shear", "lateral", "point"] = "gravity"
     factor: float = _field(0.9, POSITIVE)
+    shear: float = _field(0.02, Range(-0.2, 0.2))
+    strain: float = _field(-1e-4, Range(-0.01, 0.01))
+    point_force: float = _field(5.0, Range(-100.0, 100.0))
+    point_force_x: float = _field(0.0, Range(-100.0, 100.0))
+    point_x: float = _field(0.5, Range(0.0, 1.0, hi_open=True))
     mode: Literal["step", "ramp"] = "step"
     ramp_time: float = _field(0.05, NON_NEGATIVE)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name in ("shear", "strain"):
+            if getattr(self, name) == 0.0:
+                raise ConfigError(f"perturb.{name} = 0.0: must be non-zero")
+        if self.point_force == 0.0 and self.point_force_x == 0.0:
+            raise ConfigError("perturb.point_force = 0.0: must be non-zero where "
+                              "perturb.point_force_x is 0")
 
 
 @dataclass(frozen=True)

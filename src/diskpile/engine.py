@@ -20,6 +20,7 @@ import numpy as np
 
 from . import kernel, neighbors
 from .errors import DiskpileError
+from .box import Box
 from .law import ContactLaw
 from .state import ContactForces, Neighbors, State
 
@@ -97,7 +98,6 @@ class Engine:
             raise ValueError(f"threads must be >= 1, got {threads!r}")
         self.law = law
         self._dt = float(dt)
-        self.set_gravity(gravity)
         self.threads = int(threads)
         self.box = state.box
         self._width = float(state.box.width)
@@ -108,6 +108,8 @@ class Engine:
         self._phase = kernel.AT_STEP
         for name in ("image", "mass", "inertia"):
             setattr(self, "_" + name, np.array(getattr(state, name), copy=True))
+        self._external = None
+        self.set_gravity(gravity)
         self._radius = np.array(state.radius, copy=True)
         self._lim = kernel.overlap_limit(self._radius)
         # the packed records the kernels run on, and named views of their columns
@@ -202,12 +204,12 @@ class Engine:
     def _advance(self, nsteps: int, phase: int, dt: float):
         return kernel.advance(self._D, self._A, self._mass, self._idx, self._prs,
                               self._xi_base, self._fn_base, self._ft_base, self._ref,
-                              self._height, self._g, self._law, dt, 0.5 * self.skin,
+                              self._height, self._body, self._law, dt, 0.5 * self.skin,
                               self._lim, nsteps, phase, self._nchunk() > 1)
 
     def _compute_forces(self):
         """Forces at the current state, springs and velocities unchanged (dt = 0)."""
-        kernel.gravity_forces(self._A, self._mass, self._g)
+        kernel.reset_forces(self._A, self._body)
         done, status, bad, _ = self._advance(0, kernel.PENDING, 0.0)
         if status == kernel.BAD:
             self._check_blow_up()
@@ -222,6 +224,45 @@ class Engine:
             raise ValueError(f"gravity must be finite, got {g!r}")
         self._g = vec
         self.gravity = g
+        self._body = kernel.body_forces(self._mass, self._g, self._external)
+
+    def set_external(self, force):
+        """Set an external force on every disk [N], (N, 2) (e.g. a point force on one
+        disk), or None for none, for the following steps (added to gravity; the forces
+        already computed keep the old value until the next step)."""
+        if force is not None:
+            force = np.array(force, dtype=np.float64).reshape(len(self._mass), 2)
+            if not np.all(np.isfinite(force)):
+                raise ValueError("external forces must be finite")
+        self._external = force
+        self._body = kernel.body_forces(self._mass, self._g, force)
+
+    def strain_width(self, strain: float):
+        """Stretch the pile at once by the affine lateral strain ``strain`` [-]: the period
+        and every x become (1 + strain) times larger (negative: compression), velocities
+        and y unchanged.
+
+        The tangential spring of every touching pair takes the affine part of its relative
+        tangential displacement, xi += strain d_x n_y (d = x_j - x_i, n = d / |d|; the
+        engine's xi integrates (v_i - v_j).t, t = (-n_y, n_x)), as if the strain had been
+        applied slowly without relaxation; the base is stretched with the pile (the base
+        springs are unchanged: a flat base has no x to follow). Then the list is rebuilt
+        and the forces recomputed (the normal springs see the new overlaps). The state
+        is not at rest afterwards: relax it.
+        """
+        f = 1.0 + float(strain)
+        if not (f > 0 and math.isfinite(f)):
+            raise ValueError(f"strain must be finite and > -1, got {strain!r}")
+        i, j = self._pairs[:, 0], self._pairs[:, 1]
+        d = self._pos[j] + self._shift * self.box.periods - self._pos[i]
+        dist = np.hypot(d[:, 0], d[:, 1])
+        touch = dist < self._radius[i] + self._radius[j]
+        self._xi[touch] += strain * d[touch, 0] * d[touch, 1] / dist[touch]
+        self._pos[:, 0] *= f
+        self._width *= f
+        self.box = Box(self._width, self.box.height)
+        self._rebuild()
+        self._compute_forces()
 
     def step(self, nsteps: int) -> int:
         """Advance ``nsteps`` steps; returns the number taken (always ``nsteps``).

@@ -18,6 +18,8 @@ bit-flipped file is refused with a one-line error.
 
 from __future__ import annotations
 
+import hashlib
+
 import json
 import os
 import subprocess
@@ -305,6 +307,11 @@ def atomic_write_bytes(path, data: bytes) -> Path:
         tmp.unlink(missing_ok=True)
         raise
     return path
+
+
+def file_sha256(path) -> str:
+    """The SHA-256 of a file's bytes (hex)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def atomic_write_text(path, text: str) -> Path:

@@ -12,14 +12,14 @@ Run loop of :func:`advance`::
 Inside one call the closing half kick of a step, the opening half kick of the next (two
 roundings, as two separate kicks would round them), its angle and position drift and the
 skin test are taken together, disk by disk, in the disk loop, which also resets the
-disk's force registers to gravity; only a call's first step has a loop of its own for
-them. The call's last step, and a flagged one, store the forces, so every call starts
-and ends at a step boundary.
+disk's force registers to its body force (gravity and any external force); only a call's
+first step has a loop of its own for them. The call's last step, and a flagged one, store
+the forces, so every call starts and ends at a step boundary.
 The dashpots and the tangential-spring increment use the half-step velocities, so the
 spring elongation grows by exactly the relative tangential displacement of the drift.
 Each step computes every listed pair in one flat loop (its force on i into its own slots,
 no scatter: LLVM vectorizes it, with gathers of the disks), then every disk sums its
-forces in one fixed order: gravity, the reactions of its pairs (h < i, i) in list order,
+forces in one fixed order: its body force, the reactions of its pairs (h < i, i) in list order,
 its own pairs (i, j > i) in list order, the base. Disks live in one packed record per
 disk (:data:`X` ...), pairs in flat arrays (:class:`Pairs`) with unsigned indices
 (:class:`PairIndex`). The multithreaded path runs the same loops on equal slices of the
@@ -265,7 +265,7 @@ def index(pairs, radius, mass, law, nchunk) -> PairIndex:
 
 
 def _advance(D, A, mass, pi, pj, row, trow, tcol, bounds, rad_i, rad_j, eta_p, xi, fn, ft,
-             sx, sy, fx, fy, over, xi_base, fn_base, ft_base, ref_pos, height, gravity, law,
+             sx, sy, fx, fy, over, xi_base, fn_base, ft_base, ref_pos, height, body, law,
              dt, half_skin, lim, nsteps, phase):
     """The step loop, written once and compiled twice (serially and multithreaded).
 
@@ -274,19 +274,19 @@ def _advance(D, A, mass, pi, pj, row, trow, tcol, bounds, rad_i, rad_j, eta_p, x
     evaluates forces without kicks or drift. Disks are split into contiguous chunks
     ``bounds[t]:bounds[t+1]``, one per thread (one chunk when serial). A call that starts
     at a step boundary (AT_STEP) first takes the opening half kick, angle drift and drift
-    of every disk, resets the force registers to gravity and tests the skin. Then each
+    of every disk, resets the force registers to the body forces and tests the skin. Then each
     step is two loops:
 
     1. every pair, the list in equal slices over the threads: its contact force on i
        (zero when not touching), forces, spring and overlap flag, each pair written to
        its own slots only (a flat loop without scatter, so that LLVM vectorizes it with
        gathers of the disks); and each chunk's disks tested for a base overlap;
-    2. each chunk's disks in order: a disk sums gravity, the reactions of its pairs
+    2. each chunk's disks in order: a disk sums its body force, the reactions of its pairs
        (h < i, i) in list order, its own pairs (i, j > i) in list order, then its base
        contact; its force is then complete, so the closing half kick follows at once. On
        the call's last step, or a flagged one, the forces are stored and the step ends at
        a boundary; on the others the next step's opening half kick, angle drift, drift
-       and skin test follow and the registers are reset to gravity (loop 2 reads no other
+       and skin test follow and the registers are reset to the body forces (loop 2 reads no other
        disk, loop 1 of the next step reads the drifted positions).
 
     That is the summation order of a serial loop that scatters each pair's reaction
@@ -300,15 +300,13 @@ def _advance(D, A, mass, pi, pj, row, trow, tcol, bounds, rad_i, rad_j, eta_p, x
         law[5], law[7]
     kick = dt > 0.0
     h2 = half_skin * half_skin
-    gx = gravity[0]
-    gy = gravity[1]
     has_base = height == 0.0
     flag = np.zeros(nchunk, np.int64)
     done = 0
     if phase == AT_STEP:
         if nsteps <= 0:
             return done, OK, -1, phase
-        for t in prange(nchunk):   # the opening half kick, the angle, gravity; the drift
+        for t in prange(nchunk):   # the opening half kick, the angle, body force; drift
             moved = False
             for i in range(bounds[t], bounds[t + 1]):
                 a = DISK_FIELDS * i
@@ -319,8 +317,8 @@ def _advance(D, A, mass, pi, pj, row, trow, tcol, bounds, rad_i, rad_j, eta_p, x
                 D[a + VY] = vy
                 D[a + W] = w
                 A[c + TH] = fma(dt, w, A[c + TH])
-                A[c + FX] = mass[i] * gx
-                A[c + FY] = mass[i] * gy
+                A[c + FX] = body[i, 0]
+                A[c + FY] = body[i, 1]
                 A[c + TQ] = 0.0
                 D[a + X], D[a + Y], far = drift(D[a + X], D[a + Y], vx, vy, ref_pos[i, 0],
                                                 ref_pos[i, 1], dt, h2)
@@ -413,8 +411,8 @@ def _advance(D, A, mass, pi, pj, row, trow, tcol, bounds, rad_i, rad_j, eta_p, x
                     vxi, vyi, wi = half_kick(D[a + KM], D[a + KI], fxi, fyi, tqi, vxi, vyi,
                                              wi)
                     A[c + TH] = fma(dt, wi, A[c + TH])
-                    A[c + FX] = mass[i] * gx
-                    A[c + FY] = mass[i] * gy
+                    A[c + FX] = body[i, 0]
+                    A[c + FY] = body[i, 1]
                     A[c + TQ] = 0.0
                 if kick:
                     D[a + VX] = vxi
@@ -461,7 +459,7 @@ _advance_serial = jit(noalias=True)(_variant(_advance, "_advance_serial"))
 _advance_par = jit(parallel=True, noalias=True)(_variant(_advance, "_advance_par"))
 
 
-def advance(D, A, mass, idx, prs, xi_base, fn_base, ft_base, ref_pos, height, gravity,
+def advance(D, A, mass, idx, prs, xi_base, fn_base, ft_base, ref_pos, height, body,
             law, dt, half_skin, lim, nsteps, phase, parallel):
     """Take up to ``nsteps`` velocity-Verlet steps.
 
@@ -475,10 +473,12 @@ def advance(D, A, mass, idx, prs, xi_base, fn_base, ft_base, ref_pos, height, gr
         xi_base, fn_base, ft_base: (N,) base springs [m] and forces [N].
         ref_pos: (N, 2) positions at the last build; half_skin: skin/2 [m].
         lim: a pair overlap above this [m] is flagged (:func:`overlap_limit`).
-        height (0: base at y = 0) [m], gravity (2,) [m/s^2], law (8,), dt [s]: as named.
+        height (0: base at y = 0) [m], law (8,), dt [s]: as named.
+        body: (N, 2) body force of each disk [N]: gravity m g and any external force
+            (:func:`body_forces`); the force registers start each step from it.
         phase: where the state stands, as the last call returned it: AT_STEP (a step
             boundary: full-step velocities, A holds forces) or PENDING (the last call
-            returned REBUILD after a drift: A holds gravity, the step's forces and
+            returned REBUILD after a drift: A holds the body forces, the step's forces and
             closing kick are due before new steps start; with ``nsteps = 0`` the call
             only finishes that step, or with dt = 0 evaluates the forces at rest).
         parallel: run the chunks on threads. The choice is made here, in Python: a
@@ -497,7 +497,7 @@ def advance(D, A, mass, idx, prs, xi_base, fn_base, ft_base, ref_pos, height, gr
     """
     step_loop = _advance_par if parallel else _advance_serial
     return step_loop(D.reshape(-1), A.reshape(-1), mass, *idx, *prs, xi_base, fn_base,
-                     ft_base, ref_pos, height, gravity, law, dt, half_skin, lim, nsteps,
+                     ft_base, ref_pos, height, body, law, dt, half_skin, lim, nsteps,
                      phase)
 
 
@@ -508,10 +508,19 @@ def overlap_limit(radius) -> float:
     return MAX_OVERLAP * float(np.min(radius)) if len(radius) else 0.0
 
 
-def gravity_forces(A, mass, gravity):
-    """Reset the force record A (N, 4) to gravity m g [N] and zero torques."""
-    A[:, FX] = mass * gravity[0]
-    A[:, FY] = mass * gravity[1]
+def body_forces(mass, gravity, external=None) -> np.ndarray:
+    """(N, 2) body force of each disk [N]: m g (``gravity`` (2,) [m/s^2], ``mass`` (N,)
+    [kg]) plus ``external`` (N, 2) [N] where given (the product m g rounds as the step
+    loops' own did, so runs without external forces keep their bits)."""
+    body = np.column_stack([mass * gravity[0], mass * gravity[1]])
+    return body if external is None else body + external
+
+
+def reset_forces(A, body):
+    """Reset the force record A (N, 4) to the body forces ``body`` (N, 2) [N] and zero
+    torques."""
+    A[:, FX] = body[:, 0]
+    A[:, FY] = body[:, 1]
     A[:, TQ] = 0.0
 
 
@@ -530,13 +539,14 @@ def compute_forces(pos, vel, omega, radius, mass, inertia, force, torque, pairs,
     n = len(radius)
     D = pack_disks(pos, vel, omega, radius, mass, inertia, dt)
     A = np.zeros((n, FORCE_FIELDS))
-    gravity_forces(A, mass, gravity)
+    body = body_forces(np.asarray(mass, dtype=np.float64), gravity)
+    reset_forces(A, body)
     prs = pairs_of(xi, shift, width, height, fn, ft)
     idx = index(pairs, radius, mass, law, nchunk)
     # own copies of the arrays the loops write (they are compiled noalias: a caller's two
     # views of one buffer must not reach them)
     base = [np.array(b, dtype=np.float64) for b in (xi_base, fn_base, ft_base)]
-    done, status, disk, _ = advance(D, A, mass, idx, prs, *base, pos, height, gravity, law,
+    done, status, disk, _ = advance(D, A, mass, idx, prs, *base, pos, height, body, law,
                                     dt, 0.0, overlap_limit(radius), 0, PENDING, nchunk > 1)
     xi_base[:], fn_base[:], ft_base[:] = base
     xi[:], fn[:], ft[:] = prs.xi, prs.fn, prs.ft

@@ -180,7 +180,10 @@ class Experiment:
         if self.stages[0] == "deposit":
             self.radii = draw_radii(cfg, np.random.default_rng([cfg.seed, 0]))
             self.engine = None
-            self._release_layer()
+            if cfg.deposition.method == "random":
+                self._release_layer()
+            else:
+                self._place_lattice()
         else:
             self.engine = self._engine(self.start)
             self.p.update(stage_t0=self.start.time, stage_step0=self.start.step)
@@ -193,12 +196,36 @@ class Experiment:
         if self.p["stage"] == "deposit":
             self.radii = draw_radii(self.cfg, np.random.default_rng([self.cfg.seed, 0]))
         self.engine = self._engine(old.current)
-        self.engine.set_gravity(self.p["g"])
+
+    def _gravity(self):
+        """Gravity for the engine: g along -y, or (g_x, -g) once a shear load is on."""
+        gx = self.p.get("gx", 0.0)
+        return self.p["g"] if gx == 0.0 else (gx, -self.p["g"])
 
     def _engine(self, state: State) -> Engine:
         c = self.cfg
-        return Engine(state, self.law, dt=c.integration.dt, gravity=self.p["g"],
-                      skin=c.skin, skin_min=c.skin_min, threads=c.integration.threads)
+        engine = Engine(state, self.law, dt=c.integration.dt, gravity=self._gravity(),
+                        skin=c.skin, skin_min=c.skin_min, threads=c.integration.threads)
+        if "point" in self.p:
+            engine.set_external(self._point_forces(state.n))
+        return engine
+
+    def _point_forces(self, n: int) -> np.ndarray:
+        """(N, 2) the point load of ``self.p["point"]`` = [disk, F_x, F_y] [N]."""
+        disk, fx, fy = self.p["point"]
+        out = np.zeros((n, 2))
+        out[int(disk)] = fx, fy
+        return out
+
+    def _point_disk(self, state: State) -> int:
+        """The loaded disk: the highest top among the disks the vertical
+        x = perturb.point_x W crosses."""
+        x0 = self.cfg.perturb.point_x * state.box.width
+        dx = state.box.min_image(np.column_stack([state.pos[:, 0] - x0,
+                                                  np.zeros(state.n)]))[:, 0]
+        crossed = np.abs(dx) < state.radius
+        top = np.where(crossed, state.pos[:, 1] + state.radius, -np.inf)
+        return int(np.argmax(top))
 
     @property
     def n_layers(self) -> int:
@@ -226,6 +253,25 @@ class Experiment:
         self.engine = self._engine(state)
         self.p["layer"] = k + 1
         self.p["last_release"] = t
+
+    def _place_lattice(self):
+        """The deposition of an ordered pile (``deposition.method`` "hex" or "square"):
+        all disks at once, as one layer, on a lattice resting on the base in static
+        equilibrium (:func:`diskpile.lattice.build`); the first check ends the stage."""
+        from . import lattice
+
+        box, pos, radius, _ = lattice.build(self.cfg)
+        self.engine = self._engine(disks(box, pos, radius, self.cfg.particles.areal_density))
+        self.p["layer"] = 1
+        self.p["last_release"] = 0.0
+
+    def _lattice_info(self) -> dict:
+        """The lattice's numbers for the deposit stage's results."""
+        from . import lattice
+
+        geo = lattice.build(self.cfg)[3]
+        return {"lattice": geo.kind, "lattice_rows": geo.rows, "lattice_per_row": geo.per_row,
+                "lattice_period": geo.period}
 
     # -- the loop -----------------------------------------------------------------------
     def _loop(self, stop: list):
@@ -271,6 +317,9 @@ class Experiment:
 
     def _check_deposit(self, d: Diagnostics, state: State):
         dep = self.cfg.deposition
+        if dep.method != "random":     # a lattice is one layer, placed whole: done
+            self._finish("deposit", "done", {"layers": 1, **self._lattice_info()})
+            return
         since = self._since_release(d)
         settled = since >= dep.min_layer_time and (d.max_speed < dep.settle_speed
                                                     or since >= dep.max_layer_time)
@@ -305,12 +354,27 @@ class Experiment:
     def _check_perturb(self, d: Diagnostics, state: State):
         pert = self.cfg.perturb
         g0 = self.p["g0"]
+        if pert.case == "lateral":      # at once: the engine stretches the pile
+            w0 = self.engine.box.width
+            self.engine.strain_width(pert.strain)
+            self._finish("perturb", "done", {"strain": pert.strain, "width_before": w0,
+                                             "width_after": self.engine.box.width})
+            return
         if pert.mode == "step" or pert.ramp_time == 0.0:
             frac = 1.0
         else:
             frac = min(1.0, (d.time - self.p["stage_t0"]) / pert.ramp_time)
-        self.p["g"] = g0 * (1.0 + (pert.factor - 1.0) * frac)
-        self.engine.set_gravity(self.p["g"])
+        if pert.case == "gravity":
+            self.p["g"] = g0 * (1.0 + (pert.factor - 1.0) * frac)
+        elif pert.case == "shear":
+            self.p["gx"] = pert.shear * g0 * frac
+        else:                           # a point force, in mean disk weights
+            weight = float(np.mean(state.mass)) * g0
+            disk = self.p["point"][0] if "point" in self.p else self._point_disk(state)
+            self.p["point"] = [disk, pert.point_force_x * weight * frac,
+                               -pert.point_force * weight * frac]
+            self.engine.set_external(self._point_forces(state.n))
+        self.engine.set_gravity(self._gravity())
         if frac >= 1.0:
             self._finish("perturb", "done", {"gravity_before": g0, "gravity_after": self.p["g"]})
 
@@ -320,6 +384,11 @@ class Experiment:
                  "sim_time": s.time - self.p["stage_t0"],
                  "wall_time": self.p["wall"] - self.p["stage_wall0"], "gravity": self.p["g"],
                  "n_disks": s.n, **info}
+        if self.p.get("gx", 0.0) != 0.0:
+            attrs["gravity_x"] = self.p["gx"]
+        if "point" in self.p:
+            attrs.update(point_disk=int(self.p["point"][0]), point_force_x=self.p["point"][1],
+                         point_force_y=self.p["point"][2])
         self.p["results"][stage] = attrs
         if stage in STORED:
             self.stored[STORED[stage]] = (s, attrs)

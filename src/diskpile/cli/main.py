@@ -30,6 +30,7 @@ COMMANDS = [
     ("perturb", "diskpile.cli.perturb"),
     ("analyse", "diskpile.cli.analyse"),
     ("theory", "diskpile.cli.theory"),
+    ("elastic", "diskpile.cli.elastic"),
     ("report", "diskpile.cli.report"),
     ("export", "diskpile.cli.export"),
     ("reproduce", "diskpile.cli.reproduce"),

@@ -1,14 +1,18 @@
 """Reproduce the paper over an ensemble of piles: one per seed, with mean +- std.
 
   diskpile reproduce [CONFIG] --out DIR [--seeds 8] [--first-seed S] [--dt DT] [--jobs J]
-                     [--slice-dmax 1.5] [--backend lammps [--np N]]
+                     [--slice-dmax 1.5] [--elastic] [--backend lammps [--np N]]
 
 Runs the protocol for seeds S, S+1, ..., S+N-1 (S defaults to CONFIG's seed) in DIR/seed_<s>/
 (resumable: started again, it resumes unfinished piles and reuses finished ones), writes each
 pile's report into DIR/seed_<s>/report/ and the ensemble's DIR/results.json, DIR/slices.csv,
 the profile figures with +-1 std bands in DIR/figures/, DIR/report.md and DIR/report.html.
-Without CONFIG it uses the built-in defaults (the paper's Table 1). Exit status 0 when every
-pile came to rest, 1 when one did not, 2 on bad input, 130 when interrupted.
+Without CONFIG it uses the built-in defaults (the paper's Table 1). With --elastic, each
+pile's full elastic tensor is measured too (``diskpile elastic``: the shear and lateral
+load cases in DIR/seed_<s>/elastic/, native engine), and DIR/elastic.json and
+DIR/elastic.md hold its mean +- sem over the piles whose three cases are elastic. Exit
+status 0 when every pile came to rest, 1 when one did not, 2 on bad input, 130 when
+interrupted.
 """
 
 from __future__ import annotations
@@ -21,7 +25,8 @@ __all__ = ["add_arguments", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """CONFIG, --out, --seeds, --first-seed, --dt, --jobs, --slice-dmax, the backend."""
+    """CONFIG, --out, --seeds, --first-seed, --dt, --jobs, --slice-dmax, --elastic, the
+    backend."""
     parser.add_argument("config", nargs="?", default=None,
                         help="TOML run configuration (default: the built-in paper's Table 1)")
     parser.add_argument("--out", required=True, help="ensemble folder (created)")
@@ -33,6 +38,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
     parser.add_argument("--slice-dmax", type=float, default=1.5,
                         help="slice width and fit margins in largest diameters (default 1.5)")
+    parser.add_argument("--elastic", action="store_true",
+                        help="also measure each pile's full elastic tensor (diskpile elastic)")
     add_backend(parser)
 
 
@@ -61,8 +68,8 @@ def run(args: argparse.Namespace) -> int:
     def progress(seed, status):
         print(f"seed {seed}: {status} ({out / f'seed_{seed}'})", flush=True)
 
-    summary = run_ensemble(cfg, out, seeds, jobs=args.jobs, dt=args.dt,
-                           options=Options(args.slice_dmax, args.slice_dmax, args.slice_dmax),
+    opts = Options(args.slice_dmax, args.slice_dmax, args.slice_dmax)
+    summary = run_ensemble(cfg, out, seeds, jobs=args.jobs, dt=args.dt, options=opts,
                            progress=progress, lammps=backend_options(args))
     rows = [("quantity", "paper", "mean +- sem (n)", "std")] + table(summary)
     w0, w1, w2 = (max(len(r[i]) for r in rows) for i in range(3))
@@ -71,4 +78,13 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {out / 'report.md'}, {out / 'results.json'}, {out / 'slices.csv'} and "
           f"the figures in {out / 'figures'}; per-pile reports in {out}/seed_<s>/report/")
     print(f"report: {out / 'report.html'}")
-    return 0 if all(s == "complete" for s in summary["status"].values()) else 1
+    complete = all(s == "complete" for s in summary["status"].values())
+    if args.elastic and complete:
+        from diskpile import anisotropy
+
+        tensor = anisotropy.run_ensemble(out, seeds, jobs=args.jobs, options=opts,
+                                         progress=lambda s: progress(s, "tensor measured"))
+        print(anisotropy.markdown(tensor), end="")
+        print(f"wrote {out / 'elastic.json'} and {out / 'elastic.md'} "
+              f"({tensor['n_piles']} piles; left out: {tensor['excluded'] or 'none'})")
+    return 0 if complete else 1

@@ -54,7 +54,7 @@ import numpy as np
 from .profiles import fit_line
 
 __all__ = ["COLUMN_DMAX", "PRIMARY_MODULI", "Fields", "column_count", "columns_of",
-           "debias", "estimate", "jackknife", "replicates", "slice_fluctuation",
+           "debias", "estimate", "jackknife", "replicates", "slice_fluctuation", "slice_means",
            "with_errors"]
 
 #: the moduli proportional to 1 / compliance, debiased by :func:`debias`
@@ -99,7 +99,9 @@ class Fields:
         return np.floor(self.y / self.slice_width).astype(int)
 
 
-def _slice_means(ids, values, weights, n_slices):
+def slice_means(ids, values, weights, n_slices):
+    """((S,) weighted means of ``values`` per slice id 0..n_slices-1 (NaN where a slice
+    has no weight), (S,) the summed weights)."""
     w = np.bincount(ids, weights=weights, minlength=n_slices)
     s = np.bincount(ids, weights=weights * values, minlength=n_slices)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -116,7 +118,7 @@ def _strain_slices(f: Fields, keep: np.ndarray):
     we = np.where(keep & (ids >= 0) & (ids < ns) & ok, f.mesh_area, 0.0)
     ids_c = np.clip(ids, 0, ns - 1)
     e22 = np.where(ok, f.e22, 0.0)
-    e_s, wsum = _slice_means(ids_c, e22, we, ns)
+    e_s, wsum = slice_means(ids_c, e22, we, ns)
     return ids_c, ns, e22, we, e_s, wsum
 
 
@@ -124,7 +126,7 @@ def _deviation(ids_c, ns, e22, we, e_s):
     """(S,) per slice, the mean over its counted disks of |dE22 - slice mean|, and the
     number of those disks."""
     counted = (we > 0).astype(float)
-    return _slice_means(ids_c, np.abs(e22 - e_s[ids_c]), counted, ns)
+    return slice_means(ids_c, np.abs(e22 - e_s[ids_c]), counted, ns)
 
 
 def slice_fluctuation(f: Fields) -> np.ndarray:
@@ -147,9 +149,9 @@ def estimate(f: Fields, keep: np.ndarray | None = None) -> dict[str, float]:
     keep = np.ones(len(f.y), bool) if keep is None else keep
     ids_c, ns, e22, we, e_s, wsum = _strain_slices(f, keep)
     ws = np.where(keep & (f.slice_of >= 0) & (f.slice_of < ns), f.cell_area, 0.0)
-    s11, _ = _slice_means(ids_c, f.stress[:, 0], ws, ns)
-    s22, _ = _slice_means(ids_c, f.stress[:, 1], ws, ns)
-    yw, _ = _slice_means(ids_c, f.y, ws, ns)
+    s11, _ = slice_means(ids_c, f.stress[:, 0], ws, ns)
+    s22, _ = slice_means(ids_c, f.stress[:, 1], ws, ns)
+    yw, _ = slice_means(ids_c, f.y, ws, ns)
     use = f.interior & (wsum > 0) & np.isfinite(s22)
     y = yw[use] / f.d_max
     b11 = fit_line(y, s11[use]).slope

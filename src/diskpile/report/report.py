@@ -12,7 +12,6 @@ the same options, it reuses the analysis stored in ``results.json``
 
 from __future__ import annotations
 
-import hashlib
 import html
 import json
 import math
@@ -22,7 +21,7 @@ from .. import __version__
 from ..analysis import FACTORS, Options, analyse, slices_csv, voigt_factors
 from ..config import loads
 from ..frame import Frame
-from ..io import Run, atomic_write_text, load_run
+from ..io import Run, atomic_write_text, file_sha256, load_run
 from ..results import PAPER  # the paper's numbers by results key, re-exported
 from .figures import CAPTIONS, make_figures
 from .page import (html_document, html_figures, html_table, markdown_figures,
@@ -213,7 +212,7 @@ def _html(run_path, results, rows, errata, figs) -> str:
 def _source(run_path) -> dict:
     """The run file an analysis is of: its name and the SHA-256 of its bytes."""
     path = Path(run_path)
-    return {"run_file": path.name, "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
+    return {"run_file": path.name, "sha256": file_sha256(path)}
 
 
 def run_results(run: Run, options: Options = Options()) -> tuple[dict, list]:

@@ -1,4 +1,5 @@
-"""Exact linear response of the frozen contact network to a gravity change (NOTES §2.4).
+"""Exact linear response of the frozen contact network to a load increment (NOTES §2.4):
+a gravity change, a horizontal gravity, a lateral strain of the period.
 
 The contacts of a rest state are frozen: every force-carrying contact becomes a linear
 normal spring ``kn`` and tangential spring ``kt`` (the engine's law without dashpots and,
@@ -20,7 +21,19 @@ t``, and ``ft = -kt * spring``; the force on A is ``-fn n + ft t`` and both disk
 torque ``a ft``. A base contact (j = -1, n = (0, -1), t = (1, 0)) is a spring to the fixed
 ground with ``Delta = -u_A - a_A theta_A t`` (contact point at the disk's bottom). The
 load is ``dF_A = (0, -m_A dg, 0)``: gravity acts along -y, so a reduction (dg < 0) pushes
-up. Equilibrium is ``K dq = dF`` (contact forces ``-dW/dq`` plus the load vanish).
+up; an added horizontal gravity ``dgx`` adds ``m_A dgx`` along x. Equilibrium is
+``K dq = dF`` (contact forces ``-dW/dq`` plus the load vanish).
+
+A lateral strain ``e`` (the period W and every x scaled by 1 + e, the load case "lateral"
+of the engine, :meth:`diskpile.engine.Engine.strain_width`) is a prescribed affine part:
+the displacement is ``u = e x e_x + u'`` with ``u'`` periodic, so every disk-disk contact
+gets ``Delta = Delta' + e b_x e_x`` (b = x_B - x_A, the minimum-image branch) and base
+contacts none (the flat base is stretched with the pile). The unknowns are then
+``q' = (u', theta)`` and ``K q' = dF - Bn^T kn d0n - Bt^T kt d0t`` with ``d0n = e b_x n_x``,
+``d0t = e b_x t_x``; the force increments include the affine part. The generalised force
+conjugate to ``e`` is the virial ``Pi = sum_(disk contacts) dF_x b_x`` (dF the force
+increment on A), so that, K being symmetric, the responses to a load F and to a strain e
+obey Maxwell-Betti reciprocity: ``Pi[F] = -(F . q'[e]) / e`` (:func:`virial`).
 
 Choices (all documented in :func:`solve`):
 
@@ -56,7 +69,9 @@ Zero modes (singular K) are handled explicitly, never by returning a pseudo-solu
    scaled by the radius), e.g. the rolling mode of a disk with one contact, or the
    rotation of a disk whose only springs are normal (all contacts sliding), are exact
    zero modes of K (K is positive semi-definite); they are projected out (the solution
-   has no component along them);
+   has no component along them), and the load along them, which no equilibrium can
+   carry (a disk on one contact pushed sideways rolls away), is counted in
+   ``lost_load`` and left out of the residual (~0 for a vertical load);
 3. *collective* mechanisms (e.g. a chain of disks with two diametrically opposite
    contacts that can roll like gears) are found by an LDL-type factorisation with
    diagonal pivots of K + eps D: a pivot below ``pivot_tol`` of its diagonal marks one
@@ -125,10 +140,12 @@ class Network:
 
 @dataclass(frozen=True)
 class FrozenResponse:
-    """The frozen network's response to a gravity change ``dg``.
+    """The frozen network's response to a load increment (gravity ``dg``, horizontal
+    gravity ``dgx``, lateral strain ``strain``).
 
     Attributes:
-        du: (N, 2) displacement increments [m]; dtheta: (N,) rotations [rad].
+        du: (N, 2) displacement increments [m], the affine part ``strain x e_x`` of a
+            lateral strain included; dtheta: (N,) rotations [rad].
         dfn, dft: (C,) force increments of the Frame's contacts [N] (0 where not kept,
             -fn and -ft where ``opened``).
         keep, sliding: (C,) masks as in :class:`Network` (``keep`` False where opened).
@@ -137,7 +154,7 @@ class FrozenResponse:
         unsupported: indices of disks fixed entirely (no contact or no path to the base).
         local_modes: number of per-disk zero modes projected out.
         collective_modes: number of mechanism dofs fixed by the pivot test.
-        lost_load: |load| on the unsupported disks / |load| [-].
+        lost_load: |load on the unsupported disks and along local zero modes| / |load| [-].
         residual: ||K dq - dF|| / ||dF|| over the supported disks [-].
         dg: the gravity change [m/s^2]; gravity: g before [m/s^2].
         stiffness: the (3N, 3N) sparse K [N/m, N, N m].
@@ -147,6 +164,9 @@ class FrozenResponse:
             kt -> 0, ft held) and not opened later; all False for :func:`solve`.
         iterations: number of linear solves of :func:`solve_unilateral`; 0 for
             :func:`solve`.
+        dgx: the added horizontal gravity [m/s^2]; strain: the lateral strain [-].
+        affine: (N, 2) the affine part of ``du``, ``strain x`` along x [m] (zeros
+            without a lateral strain; None means that).
     """
 
     du: np.ndarray
@@ -168,11 +188,16 @@ class FrozenResponse:
     opened: np.ndarray | None = None
     freed: np.ndarray | None = None
     iterations: int = 0
+    dgx: float = 0.0
+    strain: float = 0.0
+    affine: np.ndarray | None = field(default=None, repr=False)
 
     def __post_init__(self):
         for name in ("opened", "freed"):
             if getattr(self, name) is None:
                 object.__setattr__(self, name, np.zeros(len(self.dfn), bool))
+        if self.affine is None:
+            object.__setattr__(self, "affine", np.zeros_like(self.du))
 
     @property
     def fixed_dofs(self) -> int:
@@ -181,8 +206,9 @@ class FrozenResponse:
 
     @property
     def dq(self) -> np.ndarray:
-        """(3N,) the solution (u_x, u_y, theta per disk)."""
-        return np.column_stack([self.du, self.dtheta]).ravel()
+        """(3N,) the solution (u_x, u_y, theta per disk), without the affine part of a
+        lateral strain (the periodic unknowns q')."""
+        return np.column_stack([self.du - self.affine, self.dtheta]).ravel()
 
     def after_frame(self, before: Frame) -> Frame:
         """The predicted "after" Frame (see :func:`frozen_after_frame`)."""
@@ -278,11 +304,30 @@ def stiffness(frame: Frame, law=None, **kw) -> sp.csr_matrix:
     return network(frame, law, **kw).stiffness
 
 
-def load(frame: Frame, dg: float) -> np.ndarray:
-    """(3N,) load increment of a gravity change dg [m/s^2]: (0, -m dg, 0) per disk [N]."""
+def load(frame: Frame, dg: float, dgx: float = 0.0) -> np.ndarray:
+    """(3N,) load increment of a gravity change dg [m/s^2] and an added horizontal
+    gravity dgx [m/s^2]: (m dgx, -m dg, 0) per disk [N]."""
     f = np.zeros((frame.n, 3))
+    f[:, 0] = frame.mass * dgx
     f[:, 1] = -frame.mass * dg
     return f.ravel()
+
+
+def affine_stretch(frame: Frame, strain: float) -> tuple[np.ndarray, np.ndarray]:
+    """(C,) the prescribed parts ``d0n = e b_x n_x``, ``d0t = e b_x t_x`` [m] of every
+    contact's Delta.n, Delta.t under the lateral strain ``e`` (0 for base contacts)."""
+    bx = np.where(frame.base, 0.0, frame.branch[:, 0]) * strain
+    return bx * frame.normal[:, 0], bx * frame.tangent[:, 0]
+
+
+def virial(frame: Frame, result: "FrozenResponse") -> float:
+    """The generalised force conjugate to a lateral strain, ``Pi = sum dF_x b_x`` over the
+    disk-disk contacts [N m] (dF = -dfn n + dft t the force increment on i, b and n of the
+    rest state): with :func:`solve`, ``Pi[load F] = -(F . q'[strain e]) / e`` exactly
+    (Maxwell-Betti, K symmetric)."""
+    d = ~frame.base
+    dfx = -result.dfn * frame.normal[:, 0] + result.dft * frame.tangent[:, 0]
+    return float(np.sum(dfx[d] * frame.branch[d, 0]))
 
 
 def _supported(frame: Frame, keep: np.ndarray) -> np.ndarray:
@@ -339,13 +384,22 @@ def _dissection(frame: Frame, keep: np.ndarray, leaf: int = 64) -> np.ndarray:
 
 def solve(frame: Frame, dg: float, law=None, *, kn=None, kt=None, mu=None, mu_base=None,
           tol: float = 1e-3, sliding: str = "normal", arms: str = "radius",
-          drop=None, free=None, null_tol: float = 1e-9, pivot_tol: float = 1e-7,
+          drop=None, free=None, dgx: float = 0.0, strain: float = 0.0, force=None,
+          null_tol: float = 1e-9, pivot_tol: float = 1e-7,
           eps: float = 1e-10, max_residual: float = 1e-6) -> FrozenResponse:
-    """Linear response of the frozen network of ``frame`` to the gravity change ``dg``.
+    """Linear response of the frozen network of ``frame`` to a load increment: the
+    gravity change ``dg``, an added horizontal gravity ``dgx``, a lateral strain
+    ``strain``, external forces ``force`` (any combination; the response is linear in
+    each).
 
     Args:
         frame: the rest state ("before"), gravity ``frame.gravity``.
         dg: g_after - g_before [m/s^2] (< 0 for a reduction).
+        dgx: added horizontal gravity [m/s^2] (the load case "shear").
+        strain: relative change of the period [-] (the load case "lateral"; see the
+            module docstring).
+        force: (N, 2) external force increments on the disks [N] (the load case
+            "point"), or None.
         law, kn, kt, mu, mu_base, tol, sliding, arms, drop, free: as :func:`network`
             (contacts without spring keep their force: dfn = dft = 0).
         null_tol: a per-disk block eigenvalue below null_tol * max(kn, kt) is a local
@@ -360,18 +414,26 @@ def solve(frame: Frame, dg: float, law=None, *, kn=None, kt=None, mu=None, mu_ba
     """
     net = network(frame, law, kn=kn, kt=kt, mu=mu, mu_base=mu_base, tol=tol,
                   sliding=sliding, arms=arms, drop=drop, free=free)
-    return _respond(frame, dg, net, sliding, null_tol=null_tol, pivot_tol=pivot_tol,
-                    eps=eps, max_residual=max_residual)
+    return _respond(frame, dg, net, sliding, dgx=dgx, strain=strain, force=force,
+                    null_tol=null_tol, pivot_tol=pivot_tol, eps=eps,
+                    max_residual=max_residual)
 
 
 def _respond(frame: Frame, dg: float, net: Network, sliding: str, extra=None, *,
+             dgx: float = 0.0, strain: float = 0.0, force=None,
              null_tol: float = 1e-9, pivot_tol: float = 1e-7, eps: float = 1e-10,
              max_residual: float = 1e-6) -> FrozenResponse:
-    """Solve K dq = load(dg) (+ ``extra``, (3N,) [N, N, N m]) on ``net`` (see
-    :func:`solve` for the keywords)."""
+    """Solve K dq = load(dg, dgx) - (the prescribed stretch's forces) (+ ``extra``, (3N,)
+    [N, N, N m]) on ``net`` (see :func:`solve` for the keywords)."""
     n = frame.n
     k_phys = net.stiffness
-    f_phys = load(frame, dg)
+    f_phys = load(frame, dg, dgx)
+    if force is not None:
+        f_phys = f_phys + np.column_stack([np.asarray(force, float).reshape(n, 2),
+                                           np.zeros(n)]).ravel()
+    d0n, d0t = affine_stretch(frame, strain)
+    if strain != 0.0:
+        f_phys = f_phys - net.bn.T @ (net.kn * d0n) - net.bt.T @ (net.kt * d0t)
     if extra is not None:
         f_phys = f_phys + extra
     # scaled dofs z = (u_x, u_y, r theta): every row in force units, blocks comparable
@@ -393,6 +455,11 @@ def _respond(frame: Frame, dg: float, net: Network, sliding: str, extra=None, *,
     lam, vec = np.linalg.eigh(blocks)
     live = (lam > null_tol * kref) & supported[:, None]
     local_modes = int((~live[supported]).sum())
+    # the load along a local zero mode (a disk on one contact pushed sideways rolls) has
+    # no equilibrium: it is lost, like that of an unsupported disk
+    null = supported[:, None] & ~live
+    along = np.einsum("dik,di->dk", vec, fs.reshape(n, 3)) * null
+    f_null = np.einsum("dik,dk->di", vec, along).ravel()
     # basis T: for each supported disk, its non-null block eigenvectors
     d_idx, k_idx = np.nonzero(live)
     ncol = len(d_idx)
@@ -448,23 +515,27 @@ def _respond(frame: Frame, dg: float, net: Network, sliding: str, extra=None, *,
     dq = scale * z
 
     sup3 = np.repeat(supported, 3)
-    res = (ks @ z - fs)[sup3]
+    res = (ks @ z - (fs - f_null))[sup3]
     fnorm = np.linalg.norm(fs[sup3])
     residual = float(np.linalg.norm(res) / fnorm) if fnorm > 0 else 0.0
     total = np.linalg.norm(fs)
-    lost = float(np.linalg.norm(fs[~sup3]) / total) if total > 0 else 0.0
+    lost = float(np.hypot(np.linalg.norm(fs[~sup3]), np.linalg.norm(f_null)) / total) \
+        if total > 0 else 0.0
     if not np.all(np.isfinite(dq)) or residual > max_residual:
         raise FrozenError(f"frozen network: relative residual {residual:.3g} > "
                           f"{max_residual:g} (the load drives a mechanism of the network)")
-    dn = net.bn @ dq
-    dt = net.bt @ dq
+    dn = net.bn @ dq + d0n
+    dt = net.bt @ dq + d0t
     q = dq.reshape(n, 3)
-    return FrozenResponse(du=q[:, :2].copy(), dtheta=q[:, 2].copy(), dfn=-net.kn * dn,
-                          dft=net.kt * dt, keep=net.keep, sliding=net.sliding,
-                          n_sliding=int(net.sliding.sum()), sliding_mode=sliding,
-                          unsupported=np.flatnonzero(~supported), local_modes=local_modes,
-                          collective_modes=collective, lost_load=lost, residual=residual,
-                          dg=float(dg), gravity=frame.gravity, stiffness=k_phys)
+    affine = np.zeros((n, 2))
+    affine[:, 0] = strain * frame.pos[:, 0]
+    return FrozenResponse(du=q[:, :2] + affine, dtheta=q[:, 2].copy(), dfn=-net.kn * dn,
+                         dft=net.kt * dt, keep=net.keep, sliding=net.sliding,
+                         n_sliding=int(net.sliding.sum()), sliding_mode=sliding,
+                         unsupported=np.flatnonzero(~supported), local_modes=local_modes,
+                         collective_modes=collective, lost_load=lost, residual=residual,
+                         dg=float(dg), gravity=frame.gravity, stiffness=k_phys,
+                         dgx=float(dgx), strain=float(strain), affine=affine)
 
 
 def _worst_per_disk(frame: Frame, candidate: np.ndarray, violation: np.ndarray) -> np.ndarray:
@@ -569,19 +640,23 @@ def solve_unilateral(frame: Frame, dg: float, law=None, *, max_iter: int = 50,
 def frozen_after_frame(before: Frame, result: FrozenResponse) -> Frame:
     """The "after" Frame predicted by the frozen network, for the stress/strain/profile
     measurements: positions ``pos + du``, forces ``fn + dfn``, ``ft + dft``, gravity
-    ``g + dg``, the same contacts (in the same order) with disk-pair normals recomputed
-    from the displaced centres (the base normal stays (0, -1))."""
+    ``g + dg``, the period ``(1 + strain) W``, the same contacts (in the same order) with
+    disk-pair normals recomputed from the displaced centres (the branch stretched by the
+    strain; the base normal stays (0, -1))."""
     if result.du.shape != before.pos.shape or len(result.dfn) != len(before.i):
         raise FrozenError("frozen after frame: the result belongs to another frame")
     pos = before.pos + result.du
     normal = np.array(before.normal)
     disk = ~before.base
-    b = before.branch[disk] + result.du[before.j[disk]] - result.du[before.i[disk]]
+    u = result.du - result.affine          # periodic: the same for a disk and its images
+    b = before.branch[disk] + u[before.j[disk]] - u[before.i[disk]]
+    b[:, 0] += result.strain * before.branch[disk, 0]
     normal[disk] = b / np.hypot(*b.T)[:, None]
-    return Frame.from_arrays(before.width, pos, before.radius, before.mass, before.i,
+    return Frame.from_arrays(before.width * (1.0 + result.strain), pos, before.radius,
+                             before.mass, before.i,
                              before.j, normal, before.fn + result.dfn, before.ft + result.dft,
                              before.gravity + result.dg)
 
 
 __all__ = ["FrozenError", "FrozenResponse", "Network", "network", "stiffness", "load",
-           "solve", "solve_unilateral", "frozen_after_frame"]
+           "affine_stretch", "virial", "solve", "solve_unilateral", "frozen_after_frame"]
