@@ -179,3 +179,82 @@ def test_the_tensor_needs_a_gravity_run(reference, tmp_path, capsys):
     rc = main(["elastic", str(shear_run / "shear" / "run.h5"), "--out", str(tmp_path / "y")])
     err = capsys.readouterr().err
     assert rc == 2 and "perturb.case = 'shear'" in err and len(err.strip().splitlines()) == 1
+
+
+def test_point_force_profiles_on_the_small_pile(reference, tmp_path):
+    """Two force positions on the 60-disk pile: every profile carries the whole force to
+    the base (integral 1: the DEM to its rest tolerance, the network and the layer to
+    round-off), the files are written, and a rerun reuses the cases."""
+    from diskpile import pointload
+
+    r = pointload.pile(reference.path, tmp_path, SMALL_PILE, positions=2, quiet=True)
+    dx = np.asarray(r["bin_over_height"])
+    for m in ("dem", "frozen_network", "isotropic_elastic"):
+        total = float(np.sum(np.asarray(r[m]["profile"]) * dx))
+        # the DEM's rest leaves the total vertical force balanced to ~1e-3 of the pile's
+        # weight (60 disks), i.e. ~1e-2 of a force of 5 disk weights
+        assert total == pytest.approx(1.0, abs=2e-2 if m == "dem" else 1e-6), m
+        assert np.isfinite(r[m]["peak"])
+    assert "error" in r["anisotropic_elastic"]          # no tensor given
+    assert r["force_disk_weights"] == pytest.approx(5.0)
+    assert len(r["load_x"]) == 2 and (tmp_path / "point_load.png").exists()
+    assert (tmp_path / "x_0" / "run.h5").exists() and (tmp_path / "x_1" / "run.h5").exists()
+    again = pointload.pile(reference.path, tmp_path, SMALL_PILE, positions=2, quiet=True)
+    assert again["dem"] == json.loads(json.dumps(r["dem"]))
+
+
+def test_binned_profile_integrates_to_the_force():
+    """pointload.profile on synthetic base forces: bins centred on the load, the whole
+    period covered, sum(t dx) = sum(df) / F."""
+    from diskpile import pointload
+
+    rng = np.random.default_rng(7)
+    width = 1.0
+    dx = rng.uniform(-0.5, 0.5, 200)
+    df = rng.normal(1.0, 0.3, 200)
+    x, t, w = pointload.profile(dx, df, 50.0, width, 0.07)
+    assert x[np.argmin(np.abs(x))] == pytest.approx(0.0, abs=1e-12)
+    assert w.sum() == pytest.approx(width, rel=1e-12) and np.all(w > 0)
+    assert np.sum(t * w) == pytest.approx(df.sum() / 50.0, rel=1e-12)
+
+
+def test_hex_lattice_dem_network_and_voigt_agree(tmp_path):
+    """The ordered control: on a hexagonal lattice of equal disks (10 x 12, in-row
+    compression 2e-4) the mean strain is exact in the bulk (every disk a centre of
+    symmetry of its contacts, so the affine field with the mean rotation balances every
+    disk), so DEM = frozen network = Voigt (the lattice's closed form). Tolerances (the
+    docs, docs/anisotropy.md): DEM against network, the strains' non-linearity and the
+    prestress stiffness the network omits, O(1e-4 .. 1e-3): 1 %; network against Voigt
+    for C11, C22, C12, C21, the rows nearest base and top being out of the interior: 1 %;
+    for C66, the couple a depth gradient of the shear stress puts on each disk, O(d / h)
+    (3.6 % at 12 rows, 1.6 % at 24): 6 %. The disordered pile breaks all three."""
+    from test_lattice import lattice_cfg
+
+    from diskpile import lattice
+    from diskpile.protocol import Experiment
+
+    cfg = lattice_cfg("hex", 12)
+    run = Experiment(cfg, tmp_path / "hex", quiet=True).run()
+    r = anisotropy.pile(run.path, tmp_path / "hex" / "elastic", SMALL_PILE, quiet=True)
+    assert r["elastic_response"]
+    unit = cfg.units.stress2d
+    iso = lattice.hex_voigt(cfg.contact_law().kn / unit, cfg.contact_law().kt / unit)
+    voigt = {"C11": iso.M, "C22": iso.M, "C12": iso.lam, "C21": iso.lam, "C66": iso.G}
+    for k in tensor.COMPONENTS:
+        assert r["ratio_dem_to_frozen_network"][k] == pytest.approx(1.0, abs=1e-2), k
+        tol = 6e-2 if k == "C66" else 1e-2
+        assert r["frozen_network"][k] == pytest.approx(voigt[k], rel=tol), k
+        assert r["voigt"][k] == pytest.approx(voigt[k], rel=1e-2), k
+    assert r["dem"]["betti_ratio"] == pytest.approx(1.0, abs=1e-2)
+    assert r["dem"]["ratio_C11_to_C22"] == pytest.approx(1.0, abs=1e-2)
+
+
+def test_pooled_moduli_come_from_the_mean_compliance():
+    """A pile whose shear-strain slope is near zero has a huge C66 = 1 / S; the ensemble's
+    C66 from the mean S is not thrown by it, and its error is the delta method's."""
+    s = np.array([2.5e-4, 2.4e-4, 2.6e-4, 1e-16])
+    piles = [{"dem": {"compliance_66": v, "compliance_22": 1e-4}} for v in s]
+    got = anisotropy.pooled(piles)
+    assert got["C66"]["mean"] == pytest.approx(1 / s.mean())
+    assert got["C66"]["sem"] == pytest.approx(s.std(ddof=1) / 2 / s.mean() ** 2)
+    assert got["C22"]["mean"] == pytest.approx(1e4) and got["C22"]["n"] == 4

@@ -111,7 +111,9 @@ def _case_fields(before: Frame, after: Frame, geo: analysis.Geometry) -> tensor.
         stress=np.stack([dsig[:, 0, 0], dsig[:, 1, 1], dsig[:, 0, 1]], 1) / geo.stress_unit,
         strain=np.stack([e[:, 0, 0], e[:, 1, 1], 2 * e[:, 0, 1]], 1),
         cell_area=geo.tess.area, mesh_area=geo.tess.mesh_area, slice_width=width,
-        interior=interior, d_max=geo.d_max)
+        interior=interior, d_max=geo.d_max, u=u - np.column_stack(
+            [(after.width / before.width - 1.0) * before.pos[:, 0], np.zeros(before.n)]),
+        inner=geo.inner)
 
 
 def _virial_x(frame: Frame, col: np.ndarray, columns: int) -> np.ndarray:
@@ -153,7 +155,11 @@ def _tensor(before: Frame, afters: dict[str, Frame], geo: analysis.Geometry, e: 
     est = tensor.combine(a, b, full[2], e) | {"betti_ratio": float(betti[0])}
     err = elastic.jackknife(raw, est)
     diag = {k: full[1][k] for k in ("slope_dsigma12", "slope_dgamma", "slope_dsigma22_shear",
-                                    "slope_dE22_shear")} | full[2]
+                                    "slope_dE22_shear", "compliance_66",
+                                    "C66_displacement_profile")} | full[2]
+    diag |= {"compliance_22": full[0]["compliance_22"], "compliance_66_err": err_b[
+        "compliance_66"], "compliance_22_err": err_a["compliance_22"],
+        "C66_displacement_profile_err": err_b["C66_displacement_profile"]}
     return est | {f"{k}_err": v for k, v in err.items()} | diag, raw
 
 
@@ -358,6 +364,12 @@ def markdown(result: dict) -> str:
     for key, what in ROWS:
         cells = [_cell(result.get(c, {}), key) for c in COLUMNS]
         lines.append(f"| {what} | " + " | ".join(cells) + " |")
+    pooled_ = result.get("pooled", {})
+    if pooled_:
+        lines += ["", "From the piles' mean compliances (robust to a pile whose strain slope is "
+                  "near zero): " + ", ".join(f"{k} {_cell(pooled_, k)}" for k in pooled_)
+                  + f" (DEM; {result.get('n_piles')} piles, the frozen network's statistics "
+                  f"over {result.get('n_piles_frozen_network')})."]
     f = result.get("fabric", {})
     lines += ["", f"Fabric of the contacts before: F11 {_cell(f, 'F11')}, F22 "
               f"{_cell(f, 'F22')}, anisotropy {_cell(f, 'anisotropy')}. "
@@ -370,6 +382,21 @@ def _seed_pile(run_path: Path, out: Path, options: Options, shear, strain) -> di
     return pile(run_path, out, options, shear=shear, strain=strain, quiet=True)
 
 
+def pooled(piles: list[dict]) -> dict:
+    """C22 and C66 of an ensemble from the mean of the piles' compliances (1 / mean S,
+    error by the delta method from the sem of S): a pile whose slope of strain is near
+    zero has a huge 1 / S, which dominates a mean of moduli but not a mean of
+    compliances (:func:`diskpile.ensemble.pooled` does the same for the paper's keys)."""
+    out = {}
+    for key, comp in (("C22", "compliance_22"), ("C66", "compliance_66")):
+        s = np.array([p["dem"][comp] for p in piles if np.isfinite(p["dem"].get(comp, np.nan))])
+        if len(s) < 2:
+            continue
+        mean, sem = float(s.mean()), float(s.std(ddof=1) / np.sqrt(len(s)))
+        out[key] = {"mean": 1.0 / mean, "sem": sem / mean**2, "n": len(s)}
+    return out
+
+
 def run_ensemble(out, seeds, jobs: int = 1, options: Options = Options(), *,
                  shear: float | None = None, strain: float | None = None,
                  progress=None) -> dict:
@@ -379,37 +406,29 @@ def run_ensemble(out, seeds, jobs: int = 1, options: Options = Options(), *,
     ``out/elastic.md``: for each of :data:`COLUMNS` and the fabric, {key: {mean, std,
     sem, n, err_rms}} (:func:`diskpile.ensemble.summarise`), with ``seeds``, ``excluded``
     ({seed: why}) and ``piles`` ({seed: tensor})."""
-    import concurrent.futures as cf
-    import multiprocessing
+    from .ensemble import plain, map_seeds, seed_folder, summarise
 
-    from .ensemble import _plain, seed_folder, summarise
-
-    tasks = {s: (seed_folder(out, s) / "run.h5", seed_folder(out, s) / "elastic")
-             for s in seeds}
-    done = {}
-    if jobs == 1 or len(tasks) == 1:
-        for s, (r, o) in tasks.items():
-            done[s] = _seed_pile(r, o, options, shear, strain)
-            if progress:
-                progress(s)
-    else:
-        ctx = multiprocessing.get_context("spawn")
-        with cf.ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), mp_context=ctx) as pool:
-            futures = {pool.submit(_seed_pile, r, o, options, shear, strain): s
-                       for s, (r, o) in tasks.items()}
-            for fut in cf.as_completed(futures):
-                done[futures[fut]] = fut.result()
-                if progress:
-                    progress(futures[fut])
-    piles = {s: _plain(done[s]) for s in seeds}
+    tasks = {s: (seed_folder(out, s) / "run.h5", seed_folder(out, s) / "elastic", options,
+                 shear, strain) for s in seeds}
+    done = map_seeds(_seed_pile, tasks, jobs,
+                     None if progress is None else lambda s, _: progress(s))
+    piles = {s: plain(done[s]) for s in seeds}
     excluded = {str(s): "; ".join(p["warnings"]) for s, p in piles.items()
-                if not p["elastic_response"] or "error" in p["frozen_network"]}
+                if not p["elastic_response"]}
     kept = [p for s, p in piles.items() if str(s) not in excluded] or list(piles.values())
-    summary = {c: summarise([p[c] for p in kept]) for c in COLUMNS + ("fabric",)
-               if all(p.get(c) for p in kept)}
+    # the network's statistics over the piles where its solves hold (a load can drive a
+    # mechanism of a network: that pile's DEM numbers still count)
+    solved = [p for p in kept if "error" not in p["frozen_network"]]
+    summary = {c: summarise([p[c] for p in (solved if c in COLUMNS[1::2] else kept)])
+               for c in COLUMNS + ("fabric",)
+               if all(p.get(c) for p in (solved if c in COLUMNS[1::2] else kept))}
+    summary["pooled"] = pooled(kept)
     summary |= {"units": kept[0]["units"], "seeds": list(seeds), "excluded": excluded,
-                "n_piles": len(kept), "piles": {str(s): p for s, p in piles.items()},
-                "version": __version__}
+                "no_frozen_network": {str(s): p["frozen_network"]["error"]
+                                      for s, p in piles.items()
+                                      if "error" in p["frozen_network"]},
+                "n_piles": len(kept), "n_piles_frozen_network": len(solved),
+                "piles": {str(s): p for s, p in piles.items()}, "version": __version__}
     atomic_write_text(Path(out) / FILE, json.dumps(summary, indent=2) + "\n")
     atomic_write_text(Path(out) / "elastic.md", markdown(summary))
     return summary

@@ -70,14 +70,14 @@ def _is_number(v) -> bool:
         v, (bool, np.bool_))
 
 
-def _plain(v):
+def plain(v):
     """A JSON-ready copy (NumPy scalars and arrays to Python)."""
     if isinstance(v, dict):
-        return {str(k): _plain(x) for k, x in v.items()}
+        return {str(k): plain(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
-        return [_plain(x) for x in v]
+        return [plain(x) for x in v]
     if isinstance(v, np.ndarray):
-        return _plain(v.tolist())
+        return plain(v.tolist())
     if isinstance(v, (np.bool_,)):
         return bool(v)
     if isinstance(v, np.integer):
@@ -353,18 +353,18 @@ def _captions(summary: dict, slice_dmax: float) -> dict:
     return {name: note + CAPTIONS[name] for name in PROFILE_FIGURES}
 
 
-def _markdown(summary: dict, rows, figs, captions) -> str:
+def _markdown(summary: dict, rows, figs, captions, extra=()) -> str:
     from .report.page import markdown_figures, markdown_table
 
     piles = ", ".join(f"[seed {s}](seed_{s}/report/report.md)" for s in summary["seeds"])
     lines = ["# diskpile ensemble report", "", *_intro(summary), "",
              *markdown_table(_HEADER, [list(r) for r in rows], code=0), "",
-             f"Each pile's report, with Figs. 1-8 and the errata: {piles}.", "",
+             f"Each pile's report, with Figs. 1-8 and the errata: {piles}.", "", *extra,
              "## Figures", "", *markdown_figures(figs, captions)]
     return "\n".join(lines) + "\n"
 
 
-def _html(summary: dict, rows, figs, captions) -> str:
+def _html(summary: dict, rows, figs, captions, extra=()) -> str:
     import html
 
     from .report.page import html_document, html_figures, html_table
@@ -374,13 +374,41 @@ def _html(summary: dict, rows, figs, captions) -> str:
     return html_document("diskpile ensemble report", [
         *[f"<p>{html.escape(p)}</p>" for p in _intro(summary)],
         html_table(_HEADER, [list(r) for r in rows], code=0),
-        f"<p>Each pile's report, with Figs. 1-8 and the errata: {piles}.</p>",
+        f"<p>Each pile's report, with Figs. 1-8 and the errata: {piles}.</p>", *extra,
         "<h2>Figures</h2>", html_figures(figs, captions)])
+
+
+def map_seeds(fn, tasks: dict, jobs: int = 1, progress=None) -> dict:
+    """{seed: fn(*args)} for ``tasks`` = {seed: args}, in this process (``jobs`` 1) or in
+    ``jobs`` spawned worker processes (``fn`` and its arguments picklable); ``progress``
+    is called as ``progress(seed, result)`` as each finishes. A failure cancels the rest
+    and is raised."""
+    done = {}
+    if jobs == 1 or len(tasks) == 1:
+        for s, args in tasks.items():
+            done[s] = fn(*args)
+            if progress:
+                progress(s, done[s])
+        return done
+    ctx = multiprocessing.get_context("spawn")
+    with cf.ProcessPoolExecutor(max_workers=min(jobs, len(tasks)), mp_context=ctx) as pool:
+        futures = {pool.submit(fn, *args): s for s, args in tasks.items()}
+        try:
+            for fut in cf.as_completed(futures):
+                s = futures[fut]
+                done[s] = fut.result()
+                if progress:
+                    progress(s, done[s])
+        except BaseException:
+            for fut in futures:
+                fut.cancel()
+            raise
+    return done
 
 
 def run_ensemble(cfg: RunConfig, out, seeds, jobs: int = 1, dt: float | None = None,
                  options: Options = Options(), quiet: bool = True, report: bool = True,
-                 progress=None, lammps: dict | None = None) -> dict:
+                 progress=None, lammps: dict | None = None, elastic: bool = False) -> dict:
     """Run, analyse and summarise one pile per seed.
 
     Args:
@@ -395,6 +423,11 @@ def run_ensemble(cfg: RunConfig, out, seeds, jobs: int = 1, dt: float | None = N
         progress: called as ``progress(seed, status)`` when a pile is done.
         lammps: run the piles on LAMMPS with these keyword arguments of
             :class:`diskpile.lammps.LammpsExperiment` (``np_``, ``command``); None: native.
+        elastic: also measure every pile's tensor and point-force response (natively,
+            :func:`diskpile.anisotropy.run_ensemble`, :func:`diskpile.pointload.
+            run_ensemble`: ``out/elastic.json``, ``out/point_load.json``), reported in the
+            sections "Anisotropy" and "Point force" (``progress(seed, what)`` as each
+            pile's is done).
 
     Returns:
         The contents of ``out/results.json``: {key: {"mean", "std", "sem", "n"}, and
@@ -416,31 +449,14 @@ def run_ensemble(cfg: RunConfig, out, seeds, jobs: int = 1, dt: float | None = N
         cfg = dataclasses.replace(cfg, integration=dataclasses.replace(cfg.integration, dt=dt))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    tasks = {s: (dataclasses.replace(cfg, seed=s), seed_folder(out, s)) for s in seeds}
-    done: dict[int, tuple[str, dict]] = {}
-    if jobs == 1 or len(seeds) == 1:
-        for s, (c, folder) in tasks.items():
-            done[s] = _pile(c, folder, options, quiet, report, lammps)
-            if progress:
-                progress(s, done[s][0])
-    else:
-        ctx = multiprocessing.get_context("spawn")
-        with cf.ProcessPoolExecutor(max_workers=min(jobs, len(seeds)), mp_context=ctx) as pool:
-            futures = {pool.submit(_pile, c, folder, options, True, report, lammps): s
-                       for s, (c, folder) in tasks.items()}
-            try:
-                for fut in cf.as_completed(futures):
-                    s = futures[fut]
-                    done[s] = fut.result()
-                    if progress:
-                        progress(s, done[s][0])
-            except BaseException:
-                for fut in futures:
-                    fut.cancel()
-                raise
+    tasks = {s: (dataclasses.replace(cfg, seed=s), seed_folder(out, s), options,
+                 quiet if jobs == 1 or len(seeds) == 1 else True, report, lammps)
+             for s in seeds}
+    done: dict[int, tuple[str, dict]] = map_seeds(
+        _pile, tasks, jobs, None if progress is None else lambda s, r: progress(s, r[0]))
     from .report.figures import PROFILE_FIGURES, make_figures
 
-    piles = [_plain(done[s][1]) for s in seeds]
+    piles = [plain(done[s][1]) for s in seeds]
     kept, excluded = elastic_piles(dict(zip(seeds, piles)))
     rows = binned_rows(kept, options.slice_dmax)
     summary = summarise(kept)
@@ -451,8 +467,26 @@ def run_ensemble(cfg: RunConfig, out, seeds, jobs: int = 1, dt: float | None = N
                    config=cfg.to_dict(), version=__version__, slices=rows)
     figs = make_figures(None, mean_results(kept), rows, out / "figures", PROFILE_FIGURES)
     captions = _captions(summary, options.slice_dmax)
+    md_extra, html_extra = [], []
+    if elastic and all(done[s][0] == "complete" for s in seeds):
+        from . import anisotropy, pointload
+        from .report.elastic import load, sections
+
+        def told(what):
+            return None if progress is None else lambda s: progress(s, what)
+
+        tensor = anisotropy.run_ensemble(out, seeds, jobs, options,
+                                         progress=told("tensor measured"))
+        point = pointload.run_ensemble(out, seeds, jobs, options,
+                                       progress=told("point force measured"))
+        summary["elastic"] = {"tensor_piles": tensor["n_piles"],
+                              "point_load_piles": point["n_piles"],
+                              "files": [anisotropy.FILE, pointload.FILE]}
+        md_extra, html_extra = sections(*load(out), out)
     atomic_write_text(out / "results.json", json.dumps(summary, indent=2) + "\n")
     atomic_write_text(out / "slices.csv", slices_csv(rows))
-    atomic_write_text(out / "report.md", _markdown(summary, table(summary), figs, captions))
-    atomic_write_text(out / "report.html", _html(summary, table(summary), figs, captions))
+    atomic_write_text(out / "report.md", _markdown(summary, table(summary), figs, captions,
+                                                   md_extra))
+    atomic_write_text(out / "report.html", _html(summary, table(summary), figs, captions,
+                                                 html_extra))
     return summary

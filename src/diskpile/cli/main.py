@@ -31,6 +31,7 @@ COMMANDS = [
     ("analyse", "diskpile.cli.analyse"),
     ("theory", "diskpile.cli.theory"),
     ("elastic", "diskpile.cli.elastic"),
+    ("point-load", "diskpile.cli.point_load"),
     ("report", "diskpile.cli.report"),
     ("export", "diskpile.cli.export"),
     ("reproduce", "diskpile.cli.reproduce"),

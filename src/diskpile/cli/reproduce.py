@@ -10,7 +10,10 @@ the profile figures with +-1 std bands in DIR/figures/, DIR/report.md and DIR/re
 Without CONFIG it uses the built-in defaults (the paper's Table 1). With --elastic, each
 pile's full elastic tensor is measured too (``diskpile elastic``: the shear and lateral
 load cases in DIR/seed_<s>/elastic/, native engine), and DIR/elastic.json and
-DIR/elastic.md hold its mean +- sem over the piles whose three cases are elastic. Exit
+DIR/elastic.md hold its mean +- sem over the piles whose three cases are elastic; then
+the response to a point force (``diskpile point-load``, 4 positions a pile, in
+DIR/seed_<s>/point_load/), with the ensemble's profiles in DIR/point_load.json and
+DIR/point_load.png. Exit
 status 0 when every pile came to rest, 1 when one did not, 2 on bad input, 130 when
 interrupted.
 """
@@ -70,21 +73,22 @@ def run(args: argparse.Namespace) -> int:
 
     opts = Options(args.slice_dmax, args.slice_dmax, args.slice_dmax)
     summary = run_ensemble(cfg, out, seeds, jobs=args.jobs, dt=args.dt, options=opts,
-                           progress=progress, lammps=backend_options(args))
+                           progress=progress, lammps=backend_options(args),
+                           elastic=args.elastic)
     rows = [("quantity", "paper", "mean +- sem (n)", "std")] + table(summary)
     w0, w1, w2 = (max(len(r[i]) for r in rows) for i in range(3))
     for q, p, m, sd in rows:
         print(f"  {q:<{w0}}  {p:>{w1}}  {m:<{w2}}  {sd}")
+    if "elastic" in summary:
+        import json
+
+        from diskpile import anisotropy
+
+        print(anisotropy.markdown(json.loads((out / anisotropy.FILE).read_text())), end="")
+        print(f"wrote {out / 'elastic.json'}, {out / 'point_load.json'} and "
+              f"{out / 'point_load.png'} ({summary['elastic']['tensor_piles']} and "
+              f"{summary['elastic']['point_load_piles']} elastic piles)")
     print(f"wrote {out / 'report.md'}, {out / 'results.json'}, {out / 'slices.csv'} and "
           f"the figures in {out / 'figures'}; per-pile reports in {out}/seed_<s>/report/")
     print(f"report: {out / 'report.html'}")
-    complete = all(s == "complete" for s in summary["status"].values())
-    if args.elastic and complete:
-        from diskpile import anisotropy
-
-        tensor = anisotropy.run_ensemble(out, seeds, jobs=args.jobs, options=opts,
-                                         progress=lambda s: progress(s, "tensor measured"))
-        print(anisotropy.markdown(tensor), end="")
-        print(f"wrote {out / 'elastic.json'} and {out / 'elastic.md'} "
-              f"({tensor['n_piles']} piles; left out: {tensor['excluded'] or 'none'})")
-    return 0 if complete else 1
+    return 0 if all(s == "complete" for s in summary["status"].values()) else 1

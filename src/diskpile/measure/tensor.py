@@ -62,6 +62,8 @@ class CaseFields:
         slice_width: slice width [m]; slices start at y = 0.
         interior: (S,) bool over slice ids 0..S-1: the slices the estimators use.
         d_max: the length unit of heights in the slopes [m].
+        u: (N, 2) displacement increments [m] (without the affine part of a lateral
+            strain); inner: (N,) the disks between the interior margins.
     """
 
     y: np.ndarray
@@ -72,6 +74,8 @@ class CaseFields:
     slice_width: float
     interior: np.ndarray
     d_max: float
+    u: np.ndarray
+    inner: np.ndarray
 
     def profiles(self, keep: np.ndarray | None = None):
         """Slice means over the interior slices of the disks ``keep`` ((N,) bool; all when
@@ -99,13 +103,20 @@ class CaseFields:
 def estimate_shear(f: CaseFields, keep: np.ndarray | None = None) -> dict[str, float]:
     """Case b (shear): the height slopes (per D_max) of dsigma12, dgamma, dsigma22 and
     dE22, the compliance ``compliance_66`` = slope(dgamma) / slope(dsigma12) and
-    ``C66`` = 1 / compliance_66 (not yet debiased: :func:`debias_shear`)."""
+    ``C66`` = 1 / compliance_66 (not yet debiased: :func:`debias_shear`); and the
+    diagnostic ``C66_displacement_profile``: over a periodic row the mean of dgamma is
+    d<u_x>/dy exactly (du_y/dx averages to zero), so u_x = c0 + c1 y + c2 y^2 fitted to
+    the interior disks gives slope(dgamma) = 2 c2 without a strain field."""
+    keep = np.ones(len(f.y), bool) if keep is None else keep
     y, s, e = f.profiles(keep)
     b12, bg = fit_line(y, s[:, 2]).slope, fit_line(y, e[:, 2]).slope
+    m = f.inner & keep
+    c2 = np.polyfit(f.y[m] / f.d_max, f.u[m, 0] / f.d_max, 2)[0]
     return {"slope_dsigma12": b12, "slope_dgamma": bg,
             "slope_dsigma22_shear": fit_line(y, s[:, 1]).slope,
             "slope_dE22_shear": fit_line(y, e[:, 1]).slope,
-            "compliance_66": bg / b12, "C66": b12 / bg}
+            "compliance_66": bg / b12, "C66": b12 / bg,
+            "C66_displacement_profile": b12 / (2 * c2)}
 
 
 def estimate_lateral(f: CaseFields, keep: np.ndarray | None = None) -> dict[str, float]:

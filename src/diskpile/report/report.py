@@ -23,6 +23,8 @@ from ..config import loads
 from ..frame import Frame
 from ..io import Run, atomic_write_text, file_sha256, load_run
 from ..results import PAPER  # the paper's numbers by results key, re-exported
+from .elastic import load as load_elastic
+from .elastic import sections as elastic_sections
 from .figures import CAPTIONS, make_figures
 from .page import (html_document, html_figures, html_table, markdown_figures,
                    markdown_table, value_error)
@@ -182,7 +184,7 @@ def _errata(results: dict, collisions) -> list[tuple[str, str]]:
 _HEADER = ["quantity", "paper", "diskpile", "diskpile, paper's literal formula", "key"]
 
 
-def _markdown(run_path, results, rows, errata, figs) -> str:
+def _markdown(run_path, results, rows, errata, figs, extra=()) -> str:
     out = [f"# diskpile report: {Path(run_path).name}", "",
            f"{results['n_disks']} disks, pile height {results['pile_height_dmax']:.3g} D_max, "
            f"gravity {results['gravity_before']:.4g} -> {results['gravity_after']:.4g} m/s^2. "
@@ -192,11 +194,11 @@ def _markdown(run_path, results, rows, errata, figs) -> str:
            *[p for para in precision(results) for p in (para, "")]]
     out += ["", "## Errata of the paper, measured on this run", ""]
     out += [f"- **{t}.** {x}" for t, x in errata]
-    out += ["", "## Figures", "", *markdown_figures(figs, CAPTIONS)]
+    out += ["", *extra, "## Figures", "", *markdown_figures(figs, CAPTIONS)]
     return "\n".join(out) + "\n"
 
 
-def _html(run_path, results, rows, errata, figs) -> str:
+def _html(run_path, results, rows, errata, figs, extra=()) -> str:
     e = html.escape
     return html_document(f"diskpile report: {Path(run_path).name}", [
         f"<p>{results['n_disks']} disks, pile height "
@@ -206,7 +208,7 @@ def _html(run_path, results, rows, errata, figs) -> str:
         *[f"<p>{e(p)}</p>" for p in precision(results)],
         "<h2>Errata of the paper, measured on this run</h2><ul>",
         *[f"<li><b>{e(t)}.</b> {e(x)}</li>" for t, x in errata],
-        "</ul><h2>Figures</h2>", html_figures(figs, CAPTIONS)])
+        "</ul>", *extra, "<h2>Figures</h2>", html_figures(figs, CAPTIONS)])
 
 
 def _source(run_path) -> dict:
@@ -249,7 +251,9 @@ def cached_analysis(run_path, out_dir, options: Options = Options()) -> tuple[di
 def write_report(run_path, out_dir, options: Options = Options()) -> dict[str, Path]:
     """Write the report of ``run_path`` into ``out_dir``, reusing the analysis a previous
     report there stored for this run file and these options (:func:`cached_analysis`),
-    analysing the run otherwise.
+    analysing the run otherwise. Where ``diskpile elastic`` and ``diskpile point-load``
+    wrote into ``elastic/`` and ``point_load/`` beside the run file, the report has the
+    sections "Anisotropy" and "Point force" (:mod:`diskpile.report.elastic`).
 
     Returns:
         {"results": results.json, "slices": slices.csv, "markdown": report.md,
@@ -263,13 +267,16 @@ def write_report(run_path, out_dir, options: Options = Options()) -> dict[str, P
     figs = make_figures(before, results, rows, out_dir / "figures")
     table = _table_rows(results)
     errata = _errata(results, loads(run.config).collisions())
+    md_extra, html_extra = elastic_sections(*load_elastic(Path(run_path).parent), out_dir)
     paths = {"results": atomic_write_text(out_dir / "results.json",
                                           json.dumps(results, indent=2) + "\n"),
              "slices": atomic_write_text(out_dir / "slices.csv", slices_csv(rows)),
              "markdown": atomic_write_text(out_dir / "report.md",
-                                           _markdown(run_path, results, table, errata, figs)),
+                                           _markdown(run_path, results, table, errata, figs,
+                                                     md_extra)),
              "html": atomic_write_text(out_dir / "report.html",
-                                       _html(run_path, results, table, errata, figs))}
+                                       _html(run_path, results, table, errata, figs,
+                                             html_extra))}
     for name, (png, pdf) in figs.items():
         paths[f"{name}.png"], paths[f"{name}.pdf"] = png, pdf
     return paths
