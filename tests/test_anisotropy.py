@@ -198,7 +198,8 @@ def test_point_force_profiles_on_the_small_pile(reference, tmp_path):
     assert "error" in r["anisotropic_elastic"]          # no tensor given
     assert r["force_disk_weights"] == pytest.approx(5.0)
     assert len(r["load_x"]) == 2 and (tmp_path / "point_load.png").exists()
-    assert (tmp_path / "x_0" / "run.h5").exists() and (tmp_path / "x_1" / "run.h5").exists()
+    assert (tmp_path / "x_0.000000" / "run.h5").exists()
+    assert (tmp_path / "x_0.500000" / "run.h5").exists()
     again = pointload.pile(reference.path, tmp_path, SMALL_PILE, positions=2, quiet=True)
     assert again["dem"] == json.loads(json.dumps(r["dem"]))
 

@@ -195,3 +195,57 @@ def test_interrupted_run_resumes_after_the_last_saved_stage(small_cfg, tmp_path)
         progress.write_text(bad)
         with pytest.raises(RunError, match=r"progress\.json: unreadable"):
             LammpsExperiment(small_cfg, out, quiet=True).run()
+
+
+@pytest.fixture(scope="module")
+def lammps_pile(small_cfg, tmp_path_factory):
+    """The 60-disk pile's whole protocol on LAMMPS (its restart file of "before" is where
+    the load cases start)."""
+    return LammpsExperiment(small_cfg, tmp_path_factory.mktemp("lmp_pile"), quiet=True).run()
+
+
+def test_load_cases_on_lammps_agree_with_the_native_engine(lammps_pile, tmp_path):
+    """The shear and point cases on LAMMPS, from the LAMMPS run's restart (contact history
+    included), against the native engine from the stored "before" state (its springs
+    rebuilt from the law): the same increments, displacements to 2e-3 of their largest
+    (measured: 9e-7 for the shear case, 2e-5 and 2e-4 for two point forces; the ends of
+    the relaxations differ by the engines' rest criteria, docs/lammps.md); the lateral
+    case, which has no LAMMPS form, runs natively."""
+    from diskpile import anisotropy, pointload
+
+    path = lammps_pile.path
+    lmp = anisotropy.run_cases(path, tmp_path / "lmp", lammps={"np_": 1, "command": None},
+                               quiet=True)
+    nat = anisotropy.run_cases(path, tmp_path / "nat", quiet=True)
+    assert load_run(lmp["shear"]).progress["backend"] == "lammps"
+    assert load_run(lmp["lateral"]).progress.get("backend", "native") == "native"
+    before = load_run(path).stages["before"].state
+
+    def du(run_file):
+        st = load_run(run_file).stages["after"]
+        assert st.attrs["status"] == "at_rest"
+        return st.state.unwrapped - before.unwrapped
+
+    d_l, d_n = du(lmp["shear"]), du(nat["shear"])
+    assert load_run(lmp["shear"]).stages["after"].attrs["gravity_x"] == pytest.approx(
+        load_run(nat["shear"]).stages["after"].attrs["gravity_x"])
+    assert np.abs(d_l - d_n).max() < 2e-3 * np.abs(d_n).max()
+    r = anisotropy.measure(lmp, SMALL_PILE)
+    assert r["cases"]["shear"]["backend"] == "lammps"
+    p_l = pointload.run_positions(path, tmp_path / "pl", 1, quiet=True,
+                                  lammps={"np_": 1, "command": None})
+    p_n = pointload.run_positions(path, tmp_path / "pn", 1, quiet=True)
+    a_l, a_n = load_run(p_l[0]).stages["after"].attrs, load_run(p_n[0]).stages["after"].attrs
+    assert a_l["point_disk"] == a_n["point_disk"]
+    assert a_l["point_force_y"] == pytest.approx(a_n["point_force_y"], rel=1e-12)
+    d_l, d_n = du(p_l[0]), du(p_n[0])
+    assert np.abs(d_l - d_n).max() < 2e-3 * np.abs(d_n).max()
+
+
+def test_lammps_cases_need_a_lammps_run(reference, tmp_path, capsys):
+    """A native run has no LAMMPS restart: one line, exit 2, nothing run."""
+    rc = main(["elastic", str(reference.path), "--out", str(tmp_path / "e"), "--backend",
+               "lammps", "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "--backend lammps needs a run made on LAMMPS" in err
+    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "e" / "shear").exists()

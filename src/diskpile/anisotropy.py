@@ -69,11 +69,30 @@ def case_config(cfg: config.RunConfig, case: str, shear: float | None = None,
     return config.from_dict(d)
 
 
+def lammps_restart(src, run_path) -> Path:
+    """The LAMMPS restart file of a LAMMPS run's "before" state, from which its load cases
+    continue on LAMMPS with the contact history (:class:`diskpile.lammps.
+    LammpsExperiment` ``restart_from``); RunError where there is none."""
+    from .protocol import RunError
+
+    restart = Path(run_path).parent / "lammps" / "stage_before.restart"
+    if src.progress.get("backend") != "lammps" or not restart.exists():
+        raise RunError(f"{run_path}: --backend lammps needs a run made on LAMMPS (its "
+                       "lammps/stage_before.restart holds the contact history the cases "
+                       "start from); run the pile with --backend lammps")
+    return restart
+
+
 def run_cases(run_path, out, *, shear: float | None = None, strain: float | None = None,
-              threads: int | None = None, quiet: bool = False) -> dict[str, Path]:
+              threads: int | None = None, quiet: bool = False, lammps: dict | None = None
+              ) -> dict[str, Path]:
     """Run the shear and lateral cases from the "before" state of the run file ``run_path``
     (a finished gravity-change run) into ``out/shear`` and ``out/lateral`` (resumed or
-    reused like ``diskpile run``). Returns {case: run file} for the three cases."""
+    reused like ``diskpile run``). Returns {case: run file} for the three cases.
+
+    ``lammps``: keyword arguments of :class:`diskpile.lammps.LammpsExperiment` to run the
+    shear case on LAMMPS from the run's restart (:func:`lammps_restart`); the lateral case
+    has no LAMMPS form and runs natively."""
     from .protocol import Experiment, RunError
 
     src = load_run(run_path)
@@ -89,11 +108,18 @@ def run_cases(run_path, out, *, shear: float | None = None, strain: float | None
         cfg = config.from_dict(d)
     carry = {k: (s.state, s.attrs) for k, s in src.stages.items()
              if k in ("deposited", "before")}
+    restart = None if lammps is None else lammps_restart(src, run_path)
     paths = {"gravity": Path(run_path)}
     for case in ("shear", "lateral"):
-        exp = Experiment(case_config(cfg, case, shear, strain), Path(out) / case,
-                         stages=("perturb", "relax_after"), start=src.stages["before"].state,
-                         carry=carry, quiet=quiet)
+        kw = dict(stages=("perturb", "relax_after"), start=src.stages["before"].state,
+                  carry=carry, quiet=quiet)
+        if restart is not None and case == "shear":
+            from .lammps import LammpsExperiment
+
+            exp = LammpsExperiment(case_config(cfg, case, shear, strain), Path(out) / case,
+                                   restart_from=restart, **kw, **lammps)
+        else:
+            exp = Experiment(case_config(cfg, case, shear, strain), Path(out) / case, **kw)
         paths[case] = exp.run().path
     return paths
 
@@ -264,7 +290,8 @@ def measure(paths: dict[str, Path | str], options: Options = Options()) -> dict:
         dem["betti_ratio_err"] = ratio["betti_ratio_err"] * frz["betti_ratio"]
         frz["betti_ratio_err"] = abs(frz["betti_ratio"] - frz["betti_ratio_linear"])
         out |= {"frozen_network": frz, "ratio_dem_to_frozen_network": ratio}
-    facts = {c: _case_facts(before, afters[c], law, options) for c in CASES}
+    facts = {c: _case_facts(before, afters[c], law, options)
+             | {"backend": runs[c].progress.get("backend", "native")} for c in CASES}
     facts["gravity"] |= {"dg": dg}
     facts["shear"] |= {"gravity_x": gx}
     facts["lateral"] |= {"strain": e}
@@ -315,13 +342,13 @@ def cached(paths: dict[str, Path], out) -> dict | None:
 
 
 def pile(run_path, out, options: Options = Options(), *, shear: float | None = None,
-         strain: float | None = None, threads: int | None = None, quiet: bool = False
-         ) -> dict:
+         strain: float | None = None, threads: int | None = None, quiet: bool = False,
+         lammps: dict | None = None) -> dict:
     """Run (or reuse) the cases of one pile and measure (or reuse) its tensor: writes
     ``out/shear/run.h5``, ``out/lateral/run.h5``, ``out/elastic.json`` and
     ``out/elastic.md``; returns the tensor (:func:`measure`)."""
     paths = run_cases(run_path, out, shear=shear, strain=strain, threads=threads,
-                      quiet=quiet)
+                      quiet=quiet, lammps=lammps)
     result = cached(paths, out)
     if result is None:
         result = measure(paths, options)

@@ -3,12 +3,13 @@
 From a run's "before" state, the load case "point" (``[perturb] case = "point"``: a force
 of ``point_force`` mean disk weights, downward, and ``point_force_x`` along x, on the
 surface disk at ``point_x`` of the period) is run at ``positions`` places across the
-period, each a resumable run ``OUT/x_<k>/run.h5`` (stages "perturb", "relax_after"). For
+period, each a resumable run ``OUT/x_<point_x>/run.h5`` (stages "perturb", "relax_after"). For
 each, the increments of the base's vertical reactions dF_i (per base contact, the force
 the base exerts up on disk i; contacts that open or close count with their force) are
 binned against the horizontal distance x_i - x_load (minimum image) into a traction
 profile t(x) = sum dF / (F dx) [1/m], normalised by the force F, so that its integral over
-the period is 1 (the whole force reaches the base). Shown against the pile height h:
+the period is 1 (the whole force reaches the base); for a vertical force t(x) and
+t(-x) are averaged (the pile is statistically symmetric). Shown against the pile height h:
 h t(x) against x / h, with its width (FWHM / h, the full width at half the peak's height
 above the period's mean h / W) and peak (h t at its maximum). The piles must be wide
 against their height for the width to mean anything (W / h >~ 4: a 25 D_max pile of the
@@ -57,10 +58,14 @@ BIN_DMAX = 1.0
 
 def run_positions(run_path, out, positions: int = 4, *, force: float | None = None,
                   force_x: float | None = None, threads: int | None = None,
-                  quiet: bool = False) -> list[Path]:
-    """Run the point-force case at ``positions`` places (point_x = (k + 1/2) / positions)
-    from the "before" state of ``run_path`` into ``out/x_<k>/``; returns the run files."""
-    from .protocol import Experiment, RunError
+                  quiet: bool = False, lammps: dict | None = None) -> list[Path]:
+    """Run the point-force case at ``positions`` places (point_x = k / positions, so that
+    doubling the positions reuses the runs already made) from the "before" state of
+    ``run_path`` into ``out/x_<point_x>/``; returns the run files. ``lammps``: keyword
+    arguments of :class:`diskpile.lammps.LammpsExperiment` to run them on LAMMPS from
+    the run's restart (:func:`diskpile.anisotropy.lammps_restart`)."""
+    from .anisotropy import lammps_restart
+    from .protocol import Experiment, RunError, point_load
 
     if positions < 1:
         raise RunError(f"positions must be >= 1, got {positions}")
@@ -77,12 +82,21 @@ def run_positions(run_path, out, positions: int = 4, *, force: float | None = No
         d["integration"]["threads"] = threads
     carry = {k: (s.state, s.attrs) for k, s in src.stages.items()
              if k in ("deposited", "before")}
+    restart = None if lammps is None else lammps_restart(src, run_path)
+    before = src.stages["before"].state
     paths = []
     for k in range(positions):
-        d["perturb"]["point_x"] = (k + 0.5) / positions
-        exp = Experiment(config.from_dict(d), Path(out) / f"x_{k}",
-                         stages=("perturb", "relax_after"), start=src.stages["before"].state,
-                         carry=carry, quiet=quiet)
+        d["perturb"]["point_x"] = k / positions
+        cfg = config.from_dict(d)
+        kw = dict(stages=("perturb", "relax_after"), start=before, carry=carry, quiet=quiet)
+        folder = Path(out) / f"x_{k / positions:.6f}"
+        if restart is None:
+            exp = Experiment(cfg, folder, **kw)
+        else:
+            from .lammps import LammpsExperiment
+
+            exp = LammpsExperiment(cfg, folder, restart_from=restart, **kw, **lammps,
+                                   point=point_load(before, cfg.perturb, cfg.gravity.g))
         paths.append(exp.run().path)
     return paths
 
@@ -182,9 +196,13 @@ def measure(run_path, paths: list, options: Options = Options(), tensor: dict | 
     # the pile's own nu (the isotropic layer's shape depends on nu alone)
     f, _ = analysis.elastic_fields(run_path, options)
     nu = elastic.estimate(f)["poisson_ratio"]
-    out = {"dem": _shape(x, np.mean(dem, 0), h, width)}
+    # a vertical force on a statistically symmetric pile: t(x) and t(-x) sample the same
+    # response (the bins are symmetric about the load), so they are averaged
+    sym = (lambda t: 0.5 * (t + t[::-1])) if fx == 0.0 else (lambda t: t)
+    out = {"dem": _shape(x, sym(np.mean(dem, 0)), h, width)}
     warnings = []
-    out["frozen_network"] = _shape(x, np.mean(frz, 0), h, width) if frz else {"error": frz_error}
+    out["frozen_network"] = _shape(x, sym(np.mean(frz, 0)), h, width) if frz \
+        else {"error": frz_error}
     if frz_error:
         warnings.append(f"frozen network: {frz_error}")
     try:
@@ -234,11 +252,11 @@ def _anisotropic(x, edges_w, width, h, tensor, warnings) -> dict:
 
 def pile(run_path, out, options: Options = Options(), positions: int = 4, *,
          force: float | None = None, force_x: float | None = None, tensor: dict | None = None,
-         threads: int | None = None, quiet: bool = False) -> dict:
+         threads: int | None = None, quiet: bool = False, lammps: dict | None = None) -> dict:
     """Run (or reuse) one pile's point-force cases and measure them into
     ``out/point_load.json`` (and ``out/point_load.png``); returns its contents."""
     paths = run_positions(run_path, out, positions, force=force, force_x=force_x,
-                          threads=threads, quiet=quiet)
+                          threads=threads, quiet=quiet, lammps=lammps)
     result = measure(run_path, paths, options, tensor)
     atomic_write_text(Path(out) / FILE, json.dumps(result, indent=2) + "\n")
     figure(result, Path(out) / "point_load.png")
@@ -351,6 +369,8 @@ def run_ensemble(out, seeds, jobs: int = 1, options: Options = Options(), positi
     tensor = json.loads(tensor_file.read_text()) if tensor_file.exists() else None
     summary["anisotropic_elastic"] = _anisotropic(x, edges_w, w, h, tensor, warnings)
     summary |= {"height_dmax": h, "width_dmax": w, "width_over_height": w / h,
+                "force_disk_weights": float(np.mean([p["force_disk_weights"] for p in kept])),
+                "positions": len(kept[0]["load_x"]),
                 "seeds": list(seeds), "excluded": excluded, "warnings": warnings,
                 "piles": {str(s): p for s, p in piles.items()}, "version": __version__}
     atomic_write_text(Path(out) / FILE, json.dumps(summary, indent=2) + "\n")

@@ -217,15 +217,6 @@ class Experiment:
         out[int(disk)] = fx, fy
         return out
 
-    def _point_disk(self, state: State) -> int:
-        """The loaded disk: the highest top among the disks the vertical
-        x = perturb.point_x W crosses."""
-        x0 = self.cfg.perturb.point_x * state.box.width
-        dx = state.box.min_image(np.column_stack([state.pos[:, 0] - x0,
-                                                  np.zeros(state.n)]))[:, 0]
-        crossed = np.abs(dx) < state.radius
-        top = np.where(crossed, state.pos[:, 1] + state.radius, -np.inf)
-        return int(np.argmax(top))
 
     @property
     def n_layers(self) -> int:
@@ -369,10 +360,9 @@ class Experiment:
         elif pert.case == "shear":
             self.p["gx"] = pert.shear * g0 * frac
         else:                           # a point force, in mean disk weights
-            weight = float(np.mean(state.mass)) * g0
-            disk = self.p["point"][0] if "point" in self.p else self._point_disk(state)
-            self.p["point"] = [disk, pert.point_force_x * weight * frac,
-                               -pert.point_force * weight * frac]
+            disk, fx, fy = point_load(state, pert, g0)
+            disk = self.p["point"][0] if "point" in self.p else disk
+            self.p["point"] = [disk, fx * frac, fy * frac]
             self.engine.set_external(self._point_forces(state.n))
         self.engine.set_gravity(self._gravity())
         if frac >= 1.0:
@@ -424,6 +414,18 @@ class Experiment:
         bar.set_postfix_str(f"t={d.time:.4f} s, {d.step / max(self.p['wall'], 1e-9):.3g} "
                             f"steps/s, unbalanced {d.unbalanced:.2e}, KE {d.kinetic:.2e} J"
                             + rest, refresh=False)
+
+
+def point_load(state: State, perturb, g: float) -> tuple[int, float, float]:
+    """The load case "point" on ``state`` under gravity ``g`` [m/s^2]: (the loaded disk,
+    the highest top among the disks the vertical x = ``perturb.point_x`` W crosses;
+    F_x, F_y [N], ``perturb.point_force_x`` and -``perturb.point_force`` mean disk
+    weights)."""
+    x0 = perturb.point_x * state.box.width
+    dx = state.box.min_image(np.column_stack([state.pos[:, 0] - x0, np.zeros(state.n)]))[:, 0]
+    top = np.where(np.abs(dx) < state.radius, state.pos[:, 1] + state.radius, -np.inf)
+    weight = float(np.mean(state.mass)) * g
+    return int(np.argmax(top)), perturb.point_force_x * weight, -perturb.point_force * weight
 
 
 def summary(run: Run) -> str:

@@ -368,6 +368,9 @@ ENSEMBLE = {
     "excluded": "{seed: why} of the piles left out of the statistics (plastic response)",
     "status": "{seed: run status}",
     "config": "the resolved configuration (seed aside)",
+    "elastic": "with reproduce --elastic: {tensor_piles, point_load_piles: the piles of the "
+               "statistics, files: the ensemble's elastic.json and point_load.json "
+               "(docs/anisotropy.md)}",
     "version": "diskpile's version",
     "slices": "the piles' slice profiles on their common grid (mean, `<key>_std`, piles)",
 }

@@ -1,7 +1,7 @@
 """Measure a pile's full elastic tensor from three load cases.
 
   diskpile elastic RUN.h5 --out DIR [--shear 0.02] [--strain -1e-4] [--slice-dmax 1.5]
-                   [--margin-dmax M] [--threads N] [--quiet]
+                   [--margin-dmax M] [--threads N] [--quiet] [--backend lammps [--np N]]
 
 RUN.h5 is a finished gravity-change run (case a). From its "before" state, runs case b (a
 horizontal gravity ``shear`` g: C66) in DIR/shear/ and case c (the period and every x
@@ -10,6 +10,11 @@ scaled by 1 + ``strain``: C11, C21) in DIR/lateral/, each resumable and reused l
 C11, C22, C12, C21, C66 with ``<key>_err``, the Maxwell-Betti ratio, the isotropy ratios)
 and DIR/elastic.md, and prints the table. Exit status 0, or 1 when a case's response is
 not elastic (more than 2 % of the contacts changed; flagged in the files).
+
+With --backend lammps (RUN.h5 made by ``diskpile run --backend lammps``) case b runs on
+LAMMPS from the run's own restart file, contact history included; case c has no LAMMPS
+form (change_box remaps positions, not the springs' history) and runs natively from the
+stored "before" state (its springs rebuilt from the law, docs/lammps.md).
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ from __future__ import annotations
 import argparse
 
 from diskpile.cli.analyse import add_options, options
+from diskpile.cli.run import add_backend, backend_options
 
 __all__ = ["add_arguments", "run"]
 
@@ -33,6 +39,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "perturb.strain, -1e-4)")
     parser.add_argument("--threads", type=int, default=None, help="engine threads")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_backend(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -40,7 +47,8 @@ def run(args: argparse.Namespace) -> int:
     from diskpile import anisotropy
 
     result = anisotropy.pile(args.run_file, args.out, options(args), shear=args.shear,
-                             strain=args.strain, threads=args.threads, quiet=args.quiet)
+                             strain=args.strain, threads=args.threads, quiet=args.quiet,
+                             lammps=backend_options(args))
     print(anisotropy.markdown(result), end="")
     print(f"wrote {args.out}/elastic.json and {args.out}/elastic.md")
     return 0 if result["elastic_response"] else 1

@@ -2,16 +2,18 @@
 
   diskpile point-load RUN.h5 --out DIR [--positions 4] [--force 5] [--force-x 0]
                       [--tensor DIR/elastic.json] [--slice-dmax 1.5] [--margin-dmax M]
-                      [--threads N] [--quiet]
+                      [--threads N] [--quiet] [--backend lammps [--np N]]
 
 From RUN.h5's "before" state, a force of ``force`` mean disk weights (downward; and
 ``force-x`` along x) on the surface disk at each of ``positions`` places across the period
-(runs in DIR/x_<k>/, resumable and reused like ``diskpile run``); writes
+(runs in DIR/x_<point_x>/, resumable and reused like ``diskpile run``); writes
 DIR/point_load.json (for "dem", "frozen_network", "isotropic_elastic",
 "anisotropic_elastic": ``fwhm_over_height``, ``peak``, ``profile``) and the profile figure
 DIR/point_load.png. The anisotropic layer needs the pile's tensor (``diskpile elastic``'s
 elastic.json, by --tensor). Exit status 0, or 1 when the response is not elastic (more
-than 2 % of the contacts changed; flagged in the file).
+than 2 % of the contacts changed; flagged in the file). With --backend lammps (RUN.h5 made
+by ``diskpile run --backend lammps``) the cases run on LAMMPS from the run's own restart
+file (``fix addforce`` on the loaded disk), contact history included.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from __future__ import annotations
 import argparse
 
 from diskpile.cli.analyse import add_options, options
+from diskpile.cli.run import add_backend, backend_options
 
 __all__ = ["add_arguments", "run"]
 
@@ -39,6 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "anisotropic layer")
     parser.add_argument("--threads", type=int, default=None, help="engine threads")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_backend(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -57,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
             raise CLIError(f"{args.tensor}: cannot read the tensor: {e}") from None
     r = pointload.pile(args.run_file, args.out, options(args), args.positions,
                        force=args.force, force_x=args.force_x, tensor=tensor,
-                       threads=args.threads, quiet=args.quiet)
+                       threads=args.threads, quiet=args.quiet,
+                       lammps=backend_options(args))
     for m in pointload.MODELS:
         d = r[m]
         what = d.get("error") or (f"FWHM / h {d['fwhm_over_height']:.3g}, peak "

@@ -140,14 +140,17 @@ class Deck:
         restart: instead, a LAMMPS restart file in ``folder`` to resume from, one that
             this deck wrote at the end of a stored stage (:meth:`restart_file`; contact
             history, masses, step and time included).
+        point: (disk index, F_x, F_y [N]) of the load case "point" (the force at the end
+            of a ramp).
 
     At the end of "deposit" and of a "relax" that came to rest the deck writes a restart
     file (through a temporary name, then ``shell mv``) and prints ``@saved STAGE``.
     """
 
     def __init__(self, cfg: RunConfig, folder, stages, start: State | None = None,
-                 restart: str | None = None):
+                 restart: str | None = None, point: tuple | None = None):
         self.cfg = cfg
+        self.point = point
         self.folder = Path(folder)
         self.stages = tuple(stages)
         self.start = start
@@ -336,6 +339,10 @@ class Deck:
         return self._rest("relax_after")
 
     def _perturb(self) -> list[str]:
+        """The load case: gravity times ``factor`` (``fix grav``'s variable), an added
+        horizontal gravity (``fix addforce`` of m g_x on every disk) or a point force
+        (``fix addforce`` on the one disk of :attr:`point`); a lateral strain has no
+        LAMMPS form here (:class:`DeckError`)."""
         p = self.cfg.perturb
         g0 = self.g0
         if p.mode == "step" or p.ramp_time == 0.0:
@@ -343,13 +350,33 @@ class Deck:
         else:
             ramp = f"v_n*{self.every_time!r}/{p.ramp_time!r}"
             frac = f"$(ternary({ramp}<1.0,{ramp},1.0):%.17g)"
+        if p.case == "lateral":
+            raise DeckError("the lateral case has no LAMMPS form: change_box remaps the "
+                            "positions but not the contacts' tangential-spring history "
+                            "(docs/anisotropy.md); run it natively")
+        if p.case == "gravity":
+            setup, load = [], [f"variable g equal $({g0!r}*(1.0+({p.factor!r}-1.0)*v_frac)"
+                                ":%.17g)"]
+        elif p.case == "shear":
+            setup = ["variable gx equal 0.0", "variable fshear atom mass*v_gx",
+                     "fix shear all addforce v_fshear 0.0 0.0"]
+            load = [f"variable gx equal $({p.shear * g0!r}*v_frac:%.17g)"]
+        else:
+            if self.point is None:
+                raise DeckError("the point case needs the loaded disk (Deck point=)")
+            disk, fx, fy = self.point
+            setup = [f"group loaded id {int(disk) + 1}", "variable fpx equal 0.0",
+                     "variable fpy equal 0.0", "fix point loaded addforce v_fpx v_fpy 0.0"]
+            load = [f"variable fpx equal $({fx!r}*v_frac:%.17g)",
+                    f"variable fpy equal $({fy!r}*v_frac:%.17g)"]
         return [
+            *setup,
             "variable n equal 0",
             self._run(),
             "label perturb_check",
             "variable n equal $(v_n+1)",
             f"variable frac equal {frac}",
-            f"variable g equal $({g0!r}*(1.0+({p.factor!r}-1.0)*v_frac):%.17g)",
+            *load,
             self._report("perturb"),
             f'if "${{frac}} < 1.0" then "{self._run()}" "jump SELF perturb_check"',
             'print "@stage perturb done $(step) $(time:%.17g) $(v_g:%.17g)"',

@@ -106,14 +106,25 @@ class LammpsExperiment:
             are not carried over: LAMMPS cannot load contact history).
         np_: MPI ranks; command: the launcher (see :func:`command_line`).
         quiet: no progress bars.
+        carry: stored stages (name -> (State, attrs)) copied into the new run file (as
+            :class:`diskpile.protocol.Experiment`).
+        restart_from: a LAMMPS restart file of ``start`` (a LAMMPS run's
+            ``lammps/stage_before.restart``) to continue from, contact history included:
+            it is copied into the folder and the deck reads it instead of ``start``'s data
+            (the load cases of :mod:`diskpile.anisotropy` and :mod:`diskpile.pointload`).
+        point: (disk, F_x, F_y [N]) of the load case "point".
     """
 
     def __init__(self, cfg: RunConfig, out, stages=STAGES, start: State | None = None,
-                 np_: int = 1, command: str | None = None, quiet: bool = False):
+                 np_: int = 1, command: str | None = None, quiet: bool = False,
+                 carry: dict | None = None, restart_from=None, point: tuple | None = None):
         self.cfg = cfg
         self.out = Path(out)
         self.stages = checked_stages(stages, start)
         self.start = start
+        self.carry = dict(carry or {})
+        self.restart_from = None if restart_from is None else Path(restart_from)
+        self.point = point
         self.np = int(np_)
         self.command = command
         self.quiet = quiet
@@ -144,18 +155,38 @@ class LammpsExperiment:
                 if old.status != "running":
                     return Outcome(self.path, old)
             done = self._resume_point()
-            if done is None:
+            if done is None and self.restart_from is not None:
                 marks, diag = {}, {k: [] for k in DIAG_KEYS}
-                deck = Deck(self.cfg, self.folder, self.stages, self.start)
+                self.folder.mkdir(parents=True, exist_ok=True)
+                name = Deck.restart_file("relax")
+                shutil.copyfile(self.restart_from, self.folder / (name + ".part"))
+                (self.folder / (name + ".part")).replace(self.folder / name)
+                deck = Deck(self.cfg, self.folder, self.stages, self.start, restart=name,
+                            point=self.point)
+            elif done is None:
+                marks, diag = {}, {k: [] for k in DIAG_KEYS}
+                deck = Deck(self.cfg, self.folder, self.stages, self.start, point=self.point)
             else:
                 stage, marks, diag = done
                 deck = Deck(self.cfg, self.folder,
                             self.stages[self.stages.index(stage) + 1:], self.start,
-                            restart=Deck.restart_file(stage))
+                            restart=Deck.restart_file(stage), point=self.point)
             deck.write()
             self._execute(cmd + ["-in", DECK, "-log", LOG, "-nonbuf"], deck, marks, diag)
             self._store(cmd, marks, diag, deck)
             return Outcome(self.path, load_run(self.path))
+
+    def _load_attrs(self) -> dict:
+        """The stage attributes of a shear or point load, as the native protocol sets
+        them (``gravity_x``; ``point_disk``, ``point_force_x``, ``point_force_y``)."""
+        p = self.cfg.perturb
+        if p.case == "shear":
+            return {"gravity_x": p.shear * self.cfg.gravity.g}
+        if p.case == "point" and self.point is not None:
+            disk, fx, fy = self.point
+            return {"point_disk": int(disk), "point_force_x": float(fx),
+                    "point_force_y": float(fy)}
+        return {}
 
     def _resume_point(self):
         """(the last stage saved, its marks and diagnostics up to it) of an interrupted
@@ -262,10 +293,15 @@ class LammpsExperiment:
     def _store(self, cmd: list[str], marks: dict, diag: dict, deck: Deck):
         cfg = self.cfg
         law = cfg.contact_law()
-        t0 = 0.0 if self.start is None else self.start.time
-        s0 = 0 if self.start is None else self.start.step
+        # LAMMPS counts steps and time from its data file, or on from a restart's
+        fresh = self.start is None or self.restart_from is not None
+        t0 = 0.0 if fresh else self.start.time
+        s0 = 0 if fresh else self.start.step
         prev = {"step": 0, "time": 0.0, "wall": 0.0, "gravity": deck.g0}
-        results, stored = {}, {}
+        if self.restart_from is not None:
+            prev.update(step=self.start.step, time=self.start.time)
+        load = self._load_attrs()
+        results, stored = {}, dict(self.carry)
         n_disks = cfg.particles.n if self.start is None else self.start.n
         for stage in self.stages:
             if stage not in marks:
@@ -286,6 +322,8 @@ class LammpsExperiment:
                 stored[name] = (state, attrs)
             else:
                 attrs.update(gravity_before=prev["gravity"], gravity_after=m["gravity"])
+            if stage in ("perturb", "relax_after"):
+                attrs.update(load)
             results[stage] = attrs
             prev = m
         not_at_rest = any(r["status"] == "not_at_rest" for r in results.values())

@@ -111,6 +111,10 @@ def sections(tensor: dict | None, point: dict | None, png: Path | None, where
                  f"t(x) against the distance from the load, in units of the pile height h "
                  f"(W / h = {point.get('width_over_height', math.nan):.3g}); FWHM at half "
                  f"the peak above the period's mean.")
+        if point.get("width_over_height", math.inf) < 4:
+            intro += (" This pile is too narrow for the width to mean much: the force "
+                      "spreads over the whole period (widths from piles with W / h >~ 4, "
+                      "docs/anisotropy.md).")
         md += ["## Point force", "", intro, "", *markdown_table(head, rows, code=-1), ""]
         frags += ["<h2>Point force</h2>", f"<p>{e(intro)}</p>",
                   html_table(head, rows, code=-1)]
