@@ -433,16 +433,13 @@ def run_ensemble(out, seeds, jobs: int = 1, options: Options = Options(), *,
     ``out/elastic.md``: for each of :data:`COLUMNS` and the fabric, {key: {mean, std,
     sem, n, err_rms}} (:func:`diskpile.ensemble.summarise`), with ``seeds``, ``excluded``
     ({seed: why}) and ``piles`` ({seed: tensor})."""
-    from .ensemble import plain, map_seeds, seed_folder, summarise
+    from .ensemble import elastic_piles, map_seeds, plain, seed_folder, summarise
 
     tasks = {s: (seed_folder(out, s) / "run.h5", seed_folder(out, s) / "elastic", options,
                  shear, strain) for s in seeds}
-    done = map_seeds(_seed_pile, tasks, jobs,
-                     None if progress is None else lambda s, _: progress(s))
-    piles = {s: plain(done[s]) for s in seeds}
-    excluded = {str(s): "; ".join(p["warnings"]) for s, p in piles.items()
-                if not p["elastic_response"]}
-    kept = [p for s, p in piles.items() if str(s) not in excluded] or list(piles.values())
+    piles = plain(map_seeds(_seed_pile, tasks, jobs,
+                            None if progress is None else lambda s, _: progress(s)))
+    kept, excluded = elastic_piles(piles)
     # the network's statistics over the piles where its solves hold (a load can drive a
     # mechanism of a network: that pile's DEM numbers still count)
     solved = [p for p in kept if "error" not in p["frozen_network"]]
@@ -455,7 +452,7 @@ def run_ensemble(out, seeds, jobs: int = 1, options: Options = Options(), *,
                                       for s, p in piles.items()
                                       if "error" in p["frozen_network"]},
                 "n_piles": len(kept), "n_piles_frozen_network": len(solved),
-                "piles": {str(s): p for s, p in piles.items()}, "version": __version__}
+                "piles": piles, "version": __version__}
     atomic_write_text(Path(out) / FILE, json.dumps(summary, indent=2) + "\n")
     atomic_write_text(Path(out) / "elastic.md", markdown(summary))
     return summary

@@ -344,17 +344,14 @@ def run_ensemble(out, seeds, jobs: int = 1, options: Options = Options(), positi
     layers recomputed with the ensemble's mean nu, mean tensor (``out/elastic.json``,
     where present), mean height and width) into ``out/point_load.json`` and
     ``out/point_load.png``."""
-    from .ensemble import map_seeds, plain, seed_folder
+    from .ensemble import elastic_piles, map_seeds, plain, seed_folder
 
     tasks = {s: (seed_folder(out, s) / "run.h5", seed_folder(out, s) / "point_load", options,
                  positions, force, seed_folder(out, s) / "elastic" / "elastic.json")
              for s in seeds}
-    done = map_seeds(_seed_pile, tasks, jobs,
-                     None if progress is None else lambda s, _: progress(s))
-    piles = {s: plain(done[s]) for s in seeds}
-    excluded = {str(s): "; ".join(p["warnings"]) for s, p in piles.items()
-                if not p["elastic_response"]}
-    kept = [p for s, p in piles.items() if str(s) not in excluded] or list(piles.values())
+    piles = plain(map_seeds(_seed_pile, tasks, jobs,
+                            None if progress is None else lambda s, _: progress(s)))
+    kept, excluded = elastic_piles(piles)
     summary = summarise(kept)
     h = float(np.mean([p["height_dmax"] for p in kept]))
     w = float(np.mean([p["width_dmax"] for p in kept]))
@@ -372,7 +369,7 @@ def run_ensemble(out, seeds, jobs: int = 1, options: Options = Options(), positi
                 "force_disk_weights": float(np.mean([p["force_disk_weights"] for p in kept])),
                 "positions": len(kept[0]["load_x"]),
                 "seeds": list(seeds), "excluded": excluded, "warnings": warnings,
-                "piles": {str(s): p for s, p in piles.items()}, "version": __version__}
+                "piles": piles, "version": __version__}
     atomic_write_text(Path(out) / FILE, json.dumps(summary, indent=2) + "\n")
     figure(summary, Path(out) / "point_load.png")
     return summary

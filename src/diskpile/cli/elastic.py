@@ -24,7 +24,7 @@ import argparse
 from diskpile.cli.analyse import add_options, options
 from diskpile.cli.run import add_backend, backend_options
 
-__all__ = ["add_arguments", "run"]
+__all__ = ["add_arguments", "add_engine_options", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -37,6 +37,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--strain", type=float, default=None,
                         help="case c: relative change of the width (default: the config's "
                              "perturb.strain, -1e-4)")
+    add_engine_options(parser)
+
+
+def add_engine_options(parser: argparse.ArgumentParser) -> None:
+    """--threads, --quiet and the backend of the load-case commands."""
     parser.add_argument("--threads", type=int, default=None, help="engine threads")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     add_backend(parser)

@@ -21,7 +21,8 @@ from __future__ import annotations
 import argparse
 
 from diskpile.cli.analyse import add_options, options
-from diskpile.cli.run import add_backend, backend_options
+from diskpile.cli.elastic import add_engine_options
+from diskpile.cli.run import backend_options
 
 __all__ = ["add_arguments", "run"]
 
@@ -40,9 +41,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tensor", default=None,
                         help="the pile's elastic.json (diskpile elastic) for the "
                              "anisotropic layer")
-    parser.add_argument("--threads", type=int, default=None, help="engine threads")
-    parser.add_argument("--quiet", action="store_true", help="no progress bars")
-    add_backend(parser)
+    add_engine_options(parser)
 
 
 def run(args: argparse.Namespace) -> int:
