@@ -53,7 +53,7 @@ FILE = "point_load.json"
 #: the profiles compared
 MODELS = ("dem", "frozen_network", "isotropic_elastic", "anisotropic_elastic")
 #: bin width of the profiles [D_max]
-BIN_DMAX = 1.0
+BIN_DMAX = 2.0
 
 
 def run_positions(run_path, out, positions: int = 4, *, force: float | None = None,
@@ -254,12 +254,13 @@ def pile(run_path, out, options: Options = Options(), positions: int = 4, *,
          force: float | None = None, force_x: float | None = None, tensor: dict | None = None,
          threads: int | None = None, quiet: bool = False, lammps: dict | None = None) -> dict:
     """Run (or reuse) one pile's point-force cases and measure them into
-    ``out/point_load.json`` (and ``out/point_load.png``); returns its contents."""
+    ``out/point_load.json`` (and the figure ``out/point_load.png``, ``.pdf``); returns its
+    contents."""
     paths = run_positions(run_path, out, positions, force=force, force_x=force_x,
                           threads=threads, quiet=quiet, lammps=lammps)
     result = measure(run_path, paths, options, tensor)
     atomic_write_text(Path(out) / FILE, json.dumps(result, indent=2) + "\n")
-    figure(result, Path(out) / "point_load.png")
+    figure(result, Path(out))
     return result
 
 
@@ -295,15 +296,17 @@ def summarise(piles: list[dict]) -> dict:
     return out
 
 
-def figure(result: dict, path: Path) -> Path:
-    """The profiles h t(x) against x / h (bands: +-1 sem over piles where given)."""
-    import matplotlib
+def figure(result: dict, folder: Path) -> Path:
+    """The profiles h t(x) against x / h (bands: +-1 sem over piles where given), as
+    ``folder/point_load.png`` and ``.pdf`` (:func:`diskpile.report.figures.save`);
+    returns the PNG's path."""
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .report.figures import save
 
     x = np.asarray(result["x_over_height"])
-    fig, ax = plt.subplots(figsize=(5.5, 3.6))
+    fig = Figure(figsize=(5.5, 3.6), layout="constrained")
+    ax = fig.add_subplot()
     styles = {"dem": ("DEM", "o-", "k"), "frozen_network": ("frozen network", "s--", "C0"),
               "isotropic_elastic": ("isotropic layer", "-", "C1"),
               "anisotropic_elastic": ("anisotropic layer", "-.", "C2")}
@@ -321,12 +324,7 @@ def figure(result: dict, path: Path) -> Path:
     ax.set_ylabel("h dF_base / (F dx)")
     ax.axhline(0, color="0.7", lw=0.6)
     ax.legend(fontsize=7, frameon=False)
-    fig.tight_layout()
-    tmp = path.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=150)
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    return save(fig, folder, "point_load")[0]
 
 
 def _seed_pile(run_path: Path, out: Path, options: Options, positions: int, force, tensor_path
@@ -371,5 +369,5 @@ def run_ensemble(out, seeds, jobs: int = 1, options: Options = Options(), positi
                 "seeds": list(seeds), "excluded": excluded, "warnings": warnings,
                 "piles": piles, "version": __version__}
     atomic_write_text(Path(out) / FILE, json.dumps(summary, indent=2) + "\n")
-    figure(summary, Path(out) / "point_load.png")
+    figure(summary, Path(out))
     return summary
