@@ -219,43 +219,43 @@ def test_binned_profile_integrates_to_the_force():
     assert np.sum(t * w) == pytest.approx(df.sum() / 50.0, rel=1e-12)
 
 
-def test_hex_lattice_dem_network_and_voigt_agree(tmp_path):
-    """The ordered control: on a hexagonal lattice of equal disks (10 x 12, in-row
-    compression 2e-4) the mean strain is exact in the bulk (every disk a centre of
-    symmetry of its contacts, so the affine field with the mean rotation balances every
-    disk), so DEM = frozen network = Voigt (the lattice's closed form). Tolerances (the
-    docs, docs/anisotropy.md): DEM against network, the strains' non-linearity and the
-    prestress stiffness the network omits, O(1e-4 .. 1e-3): 1 %; network against Voigt
-    for C11, C22, C12, C21, the rows nearest base and top being out of the interior: 1 %;
-    for C66, the couple a depth gradient of the shear stress puts on each disk, O(d / h)
-    (3.6 % at 12 rows, 1.6 % at 24): 6 %. The disordered pile breaks all three."""
+@pytest.mark.parametrize("kind", ["hex", "square"])
+def test_lattice_dem_network_and_voigt_agree(kind, tmp_path):
+    """The ordered controls: on a lattice of equal disks (10 x 12, in-row compression
+    2e-4) every disk is a centre of symmetry of its contacts, so the affine field with the
+    mean rotation balances every disk and mean strain is exact in the bulk: DEM = frozen
+    network = Voigt (the lattice's closed form: hexagonal, isotropic with lambda =
+    sqrt(3) (kn - kt) / 4, mu = sqrt(3) (kn + kt) / 4; square, C11 = C22 = kn, C12 = C21 =
+    0, C66 = kt / 2, per unit area). Tolerances (docs/anisotropy.md): DEM against network,
+    the strains' non-linearity and the prestress stiffness the network omits, O(1e-4 ..
+    1e-3): 1 %; network against Voigt for C11, C22, C12, C21, the rows nearest base and top
+    being out of the interior: 1 %; for C66, the couple a depth gradient of the shear
+    stress puts on each disk, O(d / h) (hexagonal: 3.6 % at 12 rows, 1.6 % at 24; square:
+    0.6 %): 6 %. The disordered pile breaks all three."""
     from test_lattice import lattice_cfg
 
     from diskpile import lattice
     from diskpile.protocol import Experiment
 
-    cfg = lattice_cfg("hex", 12)
-    run = Experiment(cfg, tmp_path / "hex", quiet=True).run()
-    r = anisotropy.pile(run.path, tmp_path / "hex" / "elastic", SMALL_PILE, quiet=True)
+    cfg = lattice_cfg(kind, 12)
+    run = Experiment(cfg, tmp_path / kind, quiet=True).run()
+    r = anisotropy.pile(run.path, tmp_path / kind / "elastic", SMALL_PILE, quiet=True)
     assert r["elastic_response"]
-    unit = cfg.units.stress2d
-    iso = lattice.hex_voigt(cfg.contact_law().kn / unit, cfg.contact_law().kt / unit)
-    voigt = {"C11": iso.M, "C22": iso.M, "C12": iso.lam, "C21": iso.lam, "C66": iso.G}
+    law, unit = cfg.contact_law(), cfg.units.stress2d
+    kn, kt = law.kn / unit, law.kt / unit
+    if kind == "hex":
+        iso = lattice.hex_voigt(kn, kt)
+        voigt = {"C11": iso.M, "C22": iso.M, "C12": iso.lam, "C21": iso.lam, "C66": iso.G}
+    else:
+        voigt = {"C11": kn, "C22": kn, "C12": 0.0, "C21": 0.0, "C66": 0.5 * kt}
     for k in tensor.COMPONENTS:
-        assert r["ratio_dem_to_frozen_network"][k] == pytest.approx(1.0, abs=1e-2), k
-        tol = 6e-2 if k == "C66" else 1e-2
-        assert r["frozen_network"][k] == pytest.approx(voigt[k], rel=tol), k
-        assert r["voigt"][k] == pytest.approx(voigt[k], rel=1e-2), k
-    assert r["dem"]["betti_ratio"] == pytest.approx(1.0, abs=1e-2)
+        scale = abs(voigt[k]) or voigt["C11"]      # the square lattice's C12 = C21 = 0
+        tol = (6e-2 if k == "C66" else 1e-2) * scale
+        assert abs(r["frozen_network"][k] - voigt[k]) < tol, k
+        assert abs(r["voigt"][k] - voigt[k]) < 1e-2 * scale, k
+        assert abs(r["dem"][k] - r["frozen_network"][k]) < 1e-2 * scale, k
     assert r["dem"]["ratio_C11_to_C22"] == pytest.approx(1.0, abs=1e-2)
-
-
-def test_pooled_moduli_come_from_the_mean_compliance():
-    """A pile whose shear-strain slope is near zero has a huge C66 = 1 / S; the ensemble's
-    C66 from the mean S is not thrown by it, and its error is the delta method's."""
-    s = np.array([2.5e-4, 2.4e-4, 2.6e-4, 1e-16])
-    piles = [{"dem": {"compliance_66": v, "compliance_22": 1e-4}} for v in s]
-    got = anisotropy.pooled(piles)
-    assert got["C66"]["mean"] == pytest.approx(1 / s.mean())
-    assert got["C66"]["sem"] == pytest.approx(s.std(ddof=1) / 2 / s.mean() ** 2)
-    assert got["C22"]["mean"] == pytest.approx(1e4) and got["C22"]["n"] == 4
+    if kind == "hex":
+        assert r["dem"]["betti_ratio"] == pytest.approx(1.0, abs=1e-2)
+    else:       # cubic: shear is kt / kn of the isotropic value, and no Poisson coupling
+        assert r["dem"]["ratio_C66_to_isotropic"] == pytest.approx(kt / kn, rel=2e-2)

@@ -142,6 +142,12 @@ def _case_fields(before: Frame, after: Frame, geo: analysis.Geometry) -> tensor.
         inner=geo.inner)
 
 
+def _div(a: float, b: float) -> float:
+    """a / b, NaN (or inf) where b is 0 (e.g. C12 of a square lattice), without warning."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return float(np.float64(a) / np.float64(b))
+
+
 def _virial_x(frame: Frame, col: np.ndarray, columns: int) -> np.ndarray:
     """(K + 1,) sum F_x b_x over the frame's contacts [N m]: all, then with each column of
     disk i left out (base contacts add nothing: their branch has no x)."""
@@ -175,7 +181,8 @@ def _tensor(before: Frame, afters: dict[str, Frame], geo: analysis.Geometry, e: 
     pi_a = _virial_x(afters["gravity"], col, geo.columns) - _virial_x(before, col, geo.columns)
     muy = before.mass * (afters["lateral"].pos[:, 1] - before.pos[:, 1])
     m_uy = np.array([muy.sum()] + [muy[col != k].sum() for k in range(geo.columns)])
-    betti = pi_a * e / (dg * m_uy)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        betti = pi_a * e / (dg * m_uy)
     for r, v in zip(raw, betti[1:]):
         r["betti_ratio"] = v
     est = tensor.combine(a, b, full[2], e) | {"betti_ratio": float(betti[0])}
@@ -212,8 +219,8 @@ def _voigt(before: Frame, geo: analysis.Geometry, law) -> dict:
 
     full = comps(np.ones(len(ends), bool), np.ones(before.n, bool))
     loo = [comps(end_col != k, col != k) for k in range(geo.columns)]
-    ratios = [{"ratio_C11_to_C22": v["C11"] / v["C22"],
-               "ratio_C66_to_isotropic": v["C66"] / (0.5 * (v["C11"] - v["C12"]))}
+    ratios = [{"ratio_C11_to_C22": _div(v["C11"], v["C22"]),
+               "ratio_C66_to_isotropic": _div(v["C66"], 0.5 * (v["C11"] - v["C12"]))}
               for v in [full] + loo]
     full |= ratios[0]
     for v, r in zip(loo, ratios[1:]):
@@ -275,15 +282,16 @@ def measure(paths: dict[str, Path | str], options: Options = Options()) -> dict:
         frz, frz_raw = _tensor(before, {c: frozen.frozen_after_frame(before, r)
                                         for c, r in res.items()}, geo, e, dg)
         # the exact (linear) Betti ratio of the network: 1 to solver precision
-        frz["betti_ratio_linear"] = frozen.virial(before, res["gravity"]) * e / (
-            dg * float(np.sum(before.mass * res["lateral"].du[:, 1])))
+        frz["betti_ratio_linear"] = _div(frozen.virial(before, res["gravity"]) * e,
+                                         dg * float(np.sum(before.mass
+                                                           * res["lateral"].du[:, 1])))
         # paired by column: the DEM over the network for the components and the Betti
         # ratio (a global ratio whose column replicates move with the geometry, which
         # the pairing cancels), the DEM minus the network for the slice gap
         keys = tensor.COMPONENTS + ("betti_ratio",)
-        ratio = {k: dem[k] / frz[k] for k in keys}
+        ratio = {k: _div(dem[k], frz[k]) for k in keys}
         ratio["reciprocity_gap_difference"] = dem["reciprocity_gap"] - frz["reciprocity_gap"]
-        loo = [{k: a[k] / b[k] for k in keys}
+        loo = [{k: _div(a[k], b[k]) for k in keys}
                | {"reciprocity_gap_difference": a["reciprocity_gap"] - b["reciprocity_gap"]}
                for a, b in zip(dem_raw, frz_raw)]
         ratio |= {f"{k}_err": v for k, v in elastic.jackknife(loo, ratio).items()}

@@ -154,18 +154,20 @@ def combine(a: dict[str, float], b: dict[str, float], c: dict[str, float], strai
         ``poisson_ratio_vertical`` nu_21 = C12 / C11, ``poisson_ratio_horizontal``
         nu_12 = C21 / C22, ``ratio_isotropic_to_vertical`` E' / E_2}.
     """
-    c22, c12 = a["C22"], a["C12"]
-    e22 = c["dE22_lateral"]
-    c21 = (c["dsigma22_lateral"] - c22 * e22) / strain
-    c11 = (c["dsigma11_lateral"] - c12 * e22) / strain
-    c66 = b["C66"]
-    e_iso = c22 - c12**2 / c22
-    e_vert = c22 - c12 * c21 / c11
-    return {"C11": c11, "C22": c22, "C12": c12, "C21": c21, "C66": c66,
-            "reciprocity_gap": (c12 - c21) / (0.5 * (c12 + c21)),
-            "ratio_C11_to_C22": c11 / c22,
-            "ratio_C66_to_isotropic": c66 / (0.5 * (c11 - c12)),
-            "youngs_modulus_isotropic": e_iso, "youngs_modulus_vertical": e_vert,
-            "youngs_modulus_horizontal": c11 - c12 * c21 / c22,
-            "poisson_ratio_vertical": c12 / c11, "poisson_ratio_horizontal": c21 / c22,
-            "ratio_isotropic_to_vertical": e_iso / e_vert}
+    c22, c12 = np.float64(a["C22"]), np.float64(a["C12"])
+    e22 = np.float64(c["dE22_lateral"])
+    with np.errstate(divide="ignore", invalid="ignore"):   # e.g. C12 = C21 = 0 (square)
+        c21 = (c["dsigma22_lateral"] - c22 * e22) / strain
+        c11 = (c["dsigma11_lateral"] - c12 * e22) / strain
+        c66 = np.float64(b["C66"])
+        e_iso = c22 - c12**2 / c22
+        e_vert = c22 - c12 * c21 / c11
+        out = {"C11": c11, "C22": c22, "C12": c12, "C21": c21, "C66": c66,
+               "reciprocity_gap": (c12 - c21) / (0.5 * (c12 + c21)),
+               "ratio_C11_to_C22": c11 / c22,
+               "ratio_C66_to_isotropic": c66 / (0.5 * (c11 - c12)),
+               "youngs_modulus_isotropic": e_iso, "youngs_modulus_vertical": e_vert,
+               "youngs_modulus_horizontal": c11 - c12 * c21 / c22,
+               "poisson_ratio_vertical": c12 / c11, "poisson_ratio_horizontal": c21 / c22,
+               "ratio_isotropic_to_vertical": e_iso / e_vert}
+    return {k: float(v) for k, v in out.items()}
