@@ -90,3 +90,15 @@ def test_python_m_diskpile():
                             capture_output=True, text=True, check=False)
     assert result.returncode == 0
     assert loads(result.stdout) == RunConfig()
+
+
+def test_the_parser_imports_no_numerical_library():
+    """``diskpile --help`` builds every command's parser without importing numpy, scipy,
+    h5py, numba or matplotlib (0.1 s here against 1.2 s when config imported scipy): the
+    library loads when a command runs. Checked by module, not by clock."""
+    code = ("import sys; from diskpile.cli.main import build_parser; build_parser(); "
+            "print(','.join(m for m in ('numpy', 'scipy', 'h5py', 'numba', 'matplotlib') "
+            "if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == ""

@@ -214,3 +214,51 @@ def test_step_loop_arrays_never_overlap(rng, monkeypatch, threads):
         for k, a in enumerate(arrays):
             for b in arrays[k + 1:]:
                 assert not np.shares_memory(a, b)
+
+
+def test_fma_python_twin_rounds_once():
+    """The no-JIT twin of the fma intrinsic rounds a*b + c once: 0.1 * 10 - 1 is the
+    rounding error of 0.1 (5.55e-17), where two roundings give 0."""
+    from diskpile._jit import _fma_python
+
+    assert 0.1 * 10 - 1 == 0.0
+    assert _fma_python(0.1, 10.0, -1.0) == 5.551115123125783e-17
+    assert _fma_python(3.0, 2.0, 1.0) == 7.0
+    assert np.isnan(_fma_python(np.inf, 0.0, 1.0))
+
+
+NO_JIT_DRIVER = """
+import sys
+import numpy as np
+sys.path.insert(0, {tests!r})
+from conftest import AREAL, jittered_packing
+from diskpile import config
+from diskpile.engine import Engine
+from diskpile.state import disks
+box, pos, radius = jittered_packing(np.random.default_rng(5), 4, 3, box_height=False,
+                                    lift=0.0)
+eng = Engine(disks(box, pos, radius, AREAL), config.RunConfig().contact_law(), dt=3.16e-6)
+eng.step(30)
+s = eng.state()
+np.save(sys.argv[1], np.concatenate([s.pos.ravel(), s.vel.ravel(), s.omega, s.contacts.fn]))
+"""
+
+
+def test_the_engine_runs_without_jit_bit_identically(tmp_path):
+    """NUMBA_DISABLE_JIT=1 (coverage of the kernels, debugging) runs the same step loop as
+    Python, fma through its exact twin: 30 steps of a 12-disk pile on the base end in the
+    same bits as the compiled engine's."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = NO_JIT_DRIVER.format(tests=str(Path(__file__).parent))
+    out = {}
+    for name, jit in (("python", "1"), ("compiled", "0")):
+        out[name] = tmp_path / f"{name}.npy"
+        subprocess.run([sys.executable, "-c", code, str(out[name])], check=True,
+                       env=os.environ | {"NUMBA_DISABLE_JIT": jit})
+    a, b = np.load(out["python"]), np.load(out["compiled"])
+    assert np.count_nonzero(a[-20:]) > 5          # contacts carry force
+    np.testing.assert_array_equal(a, b)

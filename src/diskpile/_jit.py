@@ -12,7 +12,9 @@ here, delete the ``*.nbi``/``*.nbc`` files under ``src/diskpile/__pycache__``.
 
 from __future__ import annotations
 
+import math
 import os
+from fractions import Fraction
 
 import numba
 from numba import njit, types
@@ -55,7 +57,7 @@ def jit(parallel: bool = False, noalias: bool = False):
 
 
 @intrinsic
-def fma(typingctx, a, b, c):
+def _fma(typingctx, a, b, c):
     """``a * b + c`` rounded once (LLVM's ``llvm.fma``, one FMA instruction), inside numba
     kernels only. Explicit rather than left to fast-math contraction, so every compiled
     variant of a loop rounds the same way (and one instruction replaces two)."""
@@ -65,3 +67,17 @@ def fma(typingctx, a, b, c):
         return builder.fma(*args)
 
     return sig, codegen
+
+
+def _fma_python(a: float, b: float, c: float) -> float:
+    """The twin of :func:`_fma` for ``NUMBA_DISABLE_JIT=1`` runs (coverage, debugging):
+    ``a * b + c`` computed exactly in rationals and rounded once, as the FMA instruction
+    rounds it (Python 3.13's ``math.fma``); non-finite operands as IEEE arithmetic."""
+    if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
+        return a * b + c
+    return float(Fraction(a) * Fraction(b) + Fraction(c))
+
+
+#: ``a * b + c`` rounded once: the intrinsic in compiled kernels, its exact Python twin when
+#: numba's JIT is disabled (the intrinsic cannot run as Python)
+fma = _fma_python if numba.config.DISABLE_JIT else _fma

@@ -232,13 +232,14 @@ def _predicted(before: Frame, solve, geo: Geometry, dem: _Raw) -> tuple[dict, di
     nan = float("nan")
     try:
         res = solve()
+        predicted = frozen.frozen_after_frame(before, res)
     except frozen.FrozenError as e:
         blank = {k: nan for k in PREDICTED} | {f"{k}_err": nan for k in PREDICTED}
         return blank | {"ratio_measured_to": {k: nan for k in PAIRED},
                         "ratio_measured_to_err": {k: nan for k in PAIRED},
                         "displacement_difference": nan, "stress_difference": nan,
                         "fits": {}}, {"error": str(e)}
-    frz, _, raw = _measure(before, frozen.frozen_after_frame(before, res), geo)
+    frz, _, raw = _measure(before, predicted, geo)
     # paired ratios: the same columns left out of both, so their common noise cancels
     ratio = {k: dem.full[k] / raw.full[k] for k in PAIRED}
     loo = [{k: a[k] / b[k] for k in PAIRED} for a, b in zip(dem.loo, raw.loo)]

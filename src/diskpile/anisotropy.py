@@ -276,11 +276,11 @@ def measure(paths: dict[str, Path | str], options: Options = Options()) -> dict:
         res = {"gravity": frozen.solve(before, dg, law),
                "shear": frozen.solve(before, 0.0, law, dgx=gx),
                "lateral": frozen.solve(before, 0.0, law, strain=e)}
+        predicted = {c: frozen.frozen_after_frame(before, r) for c, r in res.items()}
     except frozen.FrozenError as err:
         out |= {"frozen_network": {"error": str(err)}, "ratio_dem_to_frozen_network": {}}
     else:
-        frz, frz_raw = _tensor(before, {c: frozen.frozen_after_frame(before, r)
-                                        for c, r in res.items()}, geo, e, dg)
+        frz, frz_raw = _tensor(before, predicted, geo, e, dg)
         # the exact (linear) Betti ratio of the network: 1 to solver precision
         frz["betti_ratio_linear"] = _div(frozen.virial(before, res["gravity"]) * e,
                                          dg * float(np.sum(before.mass

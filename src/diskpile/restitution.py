@@ -35,8 +35,6 @@ import sys
 from collections.abc import Sequence
 from typing import NamedTuple
 
-from scipy.optimize import brentq
-
 from diskpile.law import ContactLaw
 
 __all__ = [
@@ -172,6 +170,8 @@ def damping_ratio_for_restitution(e: float) -> float:
     target = -math.log(e)
     if target == 0.0:
         return 0.0
+    from scipy.optimize import brentq   # here: scipy costs ~1 s to import (diskpile --help)
+
     hi = 1.0
     while _clamped_log_decrement(hi) < target:
         hi *= 2.0

@@ -8,10 +8,11 @@
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
-from diskpile.config import MIN_STEPS_PER_CONTACT, PairCollision, RunConfig, dumps, load
-from diskpile.restitution import eta_for_restitution
-from diskpile.units import Units
+if TYPE_CHECKING:   # the library (and numpy) load when a command runs: diskpile --help is quick
+    from diskpile.config import PairCollision, RunConfig
+    from diskpile.units import Units
 
 __all__ = ["add_arguments", "report", "run"]
 
@@ -27,6 +28,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> None:
     """Execute ``config show`` or ``config check``."""
+    from diskpile.config import RunConfig, dumps, load
+
     cfg = RunConfig() if args.file is None else load(args.file)
     if args.action == "show":
         print(dumps(cfg), end="")
@@ -49,6 +52,9 @@ def _pair_label(p: PairCollision) -> str:
 
 def _table1_note() -> list[str]:
     """Why Table 1's e = 0.6 is inconsistent with its eta_n = 1.00 kg/s."""
+    from diskpile.config import RunConfig
+    from diskpile.restitution import eta_for_restitution
+
     table1 = RunConfig()
     rows = table1.collisions()
     pairs = [p for p in rows if p.d2 is not None]
@@ -84,6 +90,8 @@ def _pair_table(rows: list[PairCollision], units: Units) -> list[str]:
 
 def report(cfg: RunConfig) -> list[str]:
     """Derived quantities of ``cfg`` as TOML comment lines."""
+    from diskpile.config import MIN_STEPS_PER_CONTACT
+
     c, dt, units = cfg.contact, cfg.integration.dt, cfg.units
     rows = cfg.collisions()
     shortest = min(p.t_contact for p in rows)

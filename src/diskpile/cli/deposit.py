@@ -11,7 +11,6 @@ import argparse
 
 from diskpile.cli.run import add_arguments as _add_arguments
 from diskpile.cli.run import execute, with_threads
-from diskpile.config import load
 
 __all__ = ["add_arguments", "run"]
 
@@ -20,6 +19,7 @@ add_arguments = _add_arguments
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``diskpile deposit``."""
+    from diskpile.config import load
     from diskpile.protocol import Experiment
 
     cfg = with_threads(load(args.config), args.threads)

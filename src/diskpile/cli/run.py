@@ -19,8 +19,11 @@ from __future__ import annotations
 import argparse
 import dataclasses
 
-from diskpile.config import RunConfig, load
-from diskpile.io import Run
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:   # the library (numpy, h5py) loads when a command runs, not for --help
+    from diskpile.config import RunConfig
+    from diskpile.io import Run
 
 __all__ = ["add_arguments", "add_backend", "backend_options", "execute", "run",
            "with_threads"]
@@ -83,6 +86,7 @@ def execute(experiment) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``diskpile run``."""
+    from diskpile.config import load
     from diskpile.protocol import Experiment
 
     cfg = with_threads(load(args.config), args.threads)

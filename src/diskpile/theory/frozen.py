@@ -96,7 +96,7 @@ import scipy.sparse.linalg as spla
 from scipy.sparse.csgraph import connected_components
 
 from ..errors import DiskpileError
-from ..frame import Frame
+from ..frame import Frame, FrameError
 
 SLIDING = ("normal", "keep", "drop")
 ARMS = ("radius", "contact")
@@ -642,7 +642,9 @@ def frozen_after_frame(before: Frame, result: FrozenResponse) -> Frame:
     measurements: positions ``pos + du``, forces ``fn + dfn``, ``ft + dft``, gravity
     ``g + dg``, the period ``(1 + strain) W``, the same contacts (in the same order) with
     disk-pair normals recomputed from the displaced centres (the branch stretched by the
-    strain; the base normal stays (0, -1))."""
+    strain; the base normal stays (0, -1)). Raises :class:`FrozenError` where the
+    increment overlaps disks beyond what a Frame allows (a disk on a near-mechanism, its
+    block stiffness just above the null test, moved far by the load)."""
     if result.du.shape != before.pos.shape or len(result.dfn) != len(before.i):
         raise FrozenError("frozen after frame: the result belongs to another frame")
     pos = before.pos + result.du
@@ -652,10 +654,14 @@ def frozen_after_frame(before: Frame, result: FrozenResponse) -> Frame:
     b = before.branch[disk] + u[before.j[disk]] - u[before.i[disk]]
     b[:, 0] += result.strain * before.branch[disk, 0]
     normal[disk] = b / np.hypot(*b.T)[:, None]
-    return Frame.from_arrays(before.width * (1.0 + result.strain), pos, before.radius,
-                             before.mass, before.i,
-                             before.j, normal, before.fn + result.dfn, before.ft + result.dft,
-                             before.gravity + result.dg)
+    try:
+        return Frame.from_arrays(before.width * (1.0 + result.strain), pos, before.radius,
+                                 before.mass, before.i, before.j, normal,
+                                 before.fn + result.dfn, before.ft + result.dft,
+                                 before.gravity + result.dg)
+    except FrameError as e:    # e.g. a disk on a near-mechanism moved far by the load
+        raise FrozenError(f"frozen network: the predicted state is not a valid frame ({e}): "
+                          "the load drives a near-mechanism of the network") from None
 
 
 __all__ = ["FrozenError", "FrozenResponse", "Network", "network", "stiffness", "load",
