@@ -32,6 +32,7 @@ COMMANDS = [
     ("theory", "diskpile.cli.theory"),
     ("elastic", "diskpile.cli.elastic"),
     ("point-load", "diskpile.cli.point_load"),
+    ("unload", "diskpile.cli.unload"),
     ("report", "diskpile.cli.report"),
     ("export", "diskpile.cli.export"),
     ("reproduce", "diskpile.cli.reproduce"),

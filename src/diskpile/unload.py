@@ -1,0 +1,245 @@
+"""Beyond elasticity: unloading-reloading cycles of growing amplitude from one rest state.
+
+For each gravity factor f of a strictly decreasing list in (0, 1), two resumable runs
+from the run's "before" state (``OUT/f_<f>/unload/run.h5``: gravity times f, relaxed to
+rest, stored as "after"; with ``cycle``, ``OUT/f_<f>/reload/run.h5``: from that state,
+gravity times 1 / f, back to g, relaxed, stored as "after" beside "before" and
+"unloaded"), step or ramp as ``[perturb] mode`` says. Each cycle starts from the same
+rest state, so its amplitude 1 - f is the one variable. Measured per factor:
+
+* ``secant_modulus``: E' of the unloading increment, the estimators of
+  :mod:`diskpile.measure.elastic` (ratio of height slopes, debiased), and
+  ``secant_modulus_frozen_network``: the same estimators on the frozen network's response
+  to the same dg (the purely elastic prediction, linear in dg);
+* ``residual_fraction``: the mass-weighted mean vertical displacement left after the
+  reload, sum m u_y, over that of the unloading (the displacement conjugate to the
+  gravity load: the pile's residual strain weighted as the load weighs it), the measure
+  of irreversibility the ``onset`` uses; beside it ``residual_median_fraction``, the
+  median over the disks of |u| left over the median |u| of the unloading (a per-disk
+  view; the rest criterion's residual motion sets its floor),
+  ``residual_displacement`` = ||u after the reload|| / ||u unloaded||, and
+  ``elastic_strain``, ``residual_strain``: the slopes of u_y against y over the interior
+  disks (the mean vertical strains of the unloading and of what the reload leaves);
+* ``opened``, ``closed``, ``sliding``: contacts opened and closed by the unloading and at
+  the Coulomb limit after it (:func:`diskpile.analysis.contact_changes`), and after the
+  reload ``opened_after_reload``, ``closed_after_reload``;
+* ``dissipated_energy`` [J]: over the cycle, from the stored states alone: at a change of
+  g the mechanical energy (elastic + m g y + kinetic) jumps by sum m y dg with no
+  dissipation; in a relaxation at fixed g what it loses is dissipated; so
+  D = [E(before, f g) - E(unloaded, f g)] + [E(unloaded, g) - E(reloaded, g)].
+  A step change of the load dissipates, even in a linear elastic pile, the elastic energy
+  of its increment (the pile overshoots and the dashpots take it), so a reversible step
+  cycle dissipates |dg sum m u_y| (twice 1/2 |dg sum m u_y|);
+  ``dissipated_energy_over_elastic`` = D / |dg sum m u_y| is then 1, and its excess over
+  1 is the irreversible part (for a slow ramp, ``[perturb] mode = "ramp"``, the
+  reversible part tends to zero instead).
+
+The ``onset`` is the unloading fraction 1 - f at which ``residual_fraction`` first
+exceeds ``threshold`` (default 0.05), interpolated linearly between the factors; None
+where it never does (or NaN without ``cycle``). The residual of a small cycle is floored by
+the rest criterion's own residual motion, which does not shrink with the load, so at small
+amplitudes the fraction is noise of a few per cent: ``onset_dissipation``, where the
+dissipation ratio's excess over 1 first exceeds ``dissipation_threshold`` (default 0.1),
+is the robust one (docs/unloading.md).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__, analysis, config
+from .analysis import Options, contact_changes
+from .engine import diagnostics
+from .errors import DiskpileError
+from .frame import Frame
+from .io import Run, atomic_write_text, file_sha256, load_run
+from .measure import elastic, strain, stress
+from .theory import frozen
+
+__all__ = ["FILE", "UnloadError", "check_factors", "measure", "onset", "sweep"]
+
+#: the file :func:`sweep` writes
+FILE = "unload.json"
+
+
+class UnloadError(DiskpileError, ValueError):
+    """Bad unloading factors or run (one line)."""
+
+
+def check_factors(factors) -> tuple[float, ...]:
+    """The factors as a tuple, checked: finite, in (0, 1), strictly decreasing."""
+    try:
+        fs = tuple(float(f) for f in factors)
+    except (TypeError, ValueError):
+        raise UnloadError(f"factors: expected numbers, got {factors!r}") from None
+    if not fs:
+        raise UnloadError("factors: at least one is needed")
+    for f in fs:
+        if not (0.0 < f < 1.0):
+            raise UnloadError(f"factor {f!r}: an unloading factor must lie in (0, 1)")
+    if any(b >= a for a, b in zip(fs, fs[1:])):
+        raise UnloadError(f"factors {list(fs)}: must be strictly decreasing (the unloading "
+                          "grows)")
+    return fs
+
+
+def _with_factor(cfg: config.RunConfig, g: float, factor: float) -> config.RunConfig:
+    """``cfg`` starting from gravity ``g`` [m/s^2] and changing it by ``factor``."""
+    d = cfg.to_dict()
+    d["gravity"]["g"] = g
+    d["perturb"]["case"] = "gravity"
+    d["perturb"]["factor"] = factor
+    return config.from_dict(d)
+
+
+def sweep(run_path, out, factors, *, cycle: bool = True, options: Options = Options(),
+          threshold: float = 0.05, dissipation_threshold: float = 0.1,
+          quiet: bool = False) -> dict:
+    """Run (or reuse) the cycles of ``factors`` from the "before" state of ``run_path``
+    into ``out`` and write ``out/unload.json`` (:func:`measure`); returns its contents."""
+    from .protocol import Experiment
+
+    fs = check_factors(factors)
+    src = load_run(run_path)
+    if "before" not in src.stages:
+        raise UnloadError(f"{run_path}: no stage 'before'; run the protocol to rest first")
+    cfg = config.loads(src.config)
+    before = src.stages["before"]
+    g = float(before.attrs["gravity"])
+    runs = []
+    for f in fs:
+        folder = Path(out) / f"f_{f:.6g}"
+        unloaded = Experiment(_with_factor(cfg, g, f), folder / "unload",
+                              stages=("perturb", "relax_after"), start=before.state,
+                              carry={"before": (before.state, before.attrs)},
+                              quiet=quiet).run()
+        reloaded = None
+        if cycle and unloaded.run.status == "complete":
+            st = unloaded.run.stages["after"]
+            reloaded = Experiment(_with_factor(cfg, f * g, 1.0 / f), folder / "reload",
+                                  stages=("perturb", "relax_after"), start=st.state,
+                                  carry={"before": (before.state, before.attrs),
+                                         "unloaded": (st.state, st.attrs)},
+                                  quiet=quiet).run()
+        runs.append((f, unloaded.path, None if reloaded is None else reloaded.path))
+    result = measure(run_path, runs, options, threshold, dissipation_threshold)
+    Path(out).mkdir(parents=True, exist_ok=True)
+    atomic_write_text(Path(out) / FILE, json.dumps(result, indent=2) + "\n")
+    return result
+
+
+def _frame(run: Run, stage: str) -> Frame:
+    st = run.stages[stage]
+    return Frame.from_state(st.state, float(st.attrs["gravity"]))
+
+
+def _energy(run: Run, stage: str, law, g: float) -> float:
+    """Mechanical energy (elastic + m g y + kinetic) [J] of a stored state under g."""
+    d = diagnostics(run.stages[stage].state, law, g)
+    return d.kinetic + d.elastic + d.potential
+
+
+def _mean_strain(before: Frame, after: Frame, inner: np.ndarray) -> float:
+    """The slope of u_y against y over the interior disks [-]: the mean vertical strain."""
+    u = after.pos[inner, 1] - before.pos[inner, 1]
+    return float(np.polyfit(before.pos[inner, 1], u, 1)[0])
+
+
+def _secant(before: Frame, after: Frame, geo) -> float:
+    """E' of one increment by the primary estimator (debiased, jackknife columns)."""
+    u = after.pos - before.pos
+    dsig = stress.increment(before, after, geo.tess.area)
+    e22 = strain.symmetric(strain.delaunay_gradient(geo.tess, u))[:, 1, 1]
+    est, _ = elastic.with_errors(analysis.fields(before, u, dsig, e22, geo), before.pos[:, 0],
+                                 before.width, geo.columns)
+    return float(est["youngs_modulus"])
+
+
+def measure(run_path, runs: list, options: Options = Options(), threshold: float = 0.05,
+            dissipation_threshold: float = 0.1) -> dict:
+    """The sweep's numbers from its runs ([(factor, unload run file, reload run file or
+    None)], :func:`sweep`); the contents of ``unload.json``: ``steps`` (one dict per
+    factor, the keys of the module docstring), ``onset`` and ``threshold``,
+    ``onset_dissipation`` and ``dissipation_threshold``, ``gravity``, ``units`` and
+    ``sources``."""
+    cfg, before, _ = analysis.frames(run_path)
+    law = cfg.contact_law()
+    geo = analysis.geometry(before, cfg, options)
+    g = before.gravity
+    steps = []
+    for f, unload_path, reload_path in runs:
+        un = load_run(unload_path)
+        row = {"factor": f, "unloading": 1.0 - f, "status": un.status}
+        if un.status != "complete":
+            steps.append(row)
+            continue
+        after = _frame(un, "after")
+        dg = after.gravity - g
+        row |= {"secant_modulus": _secant(before, after, geo)}
+        try:
+            res = frozen.solve(before, dg, law)
+            row["secant_modulus_frozen_network"] = _secant(
+                before, frozen.frozen_after_frame(before, res), geo)
+        except frozen.FrozenError as e:
+            row["secant_modulus_frozen_network"] = math.nan
+            row["frozen_network_error"] = str(e)
+        ch = contact_changes(before, after, law.mu, law.mu_base)
+        e_el = _mean_strain(before, after, geo.inner)
+        row |= {"elastic_strain": e_el, "opened": ch["opened"], "closed": ch["closed"],
+                "sliding": ch["sliding_after"], "contacts_before": ch["contacts_before"]}
+        u_el = after.pos - before.pos
+        if reload_path is not None:
+            re = load_run(reload_path)
+            row["reload_status"] = re.status
+            if re.status == "complete":
+                back = _frame(re, "after")
+                u_res = back.pos - before.pos
+                e_res = _mean_strain(before, back, geo.inner)
+                ch2 = contact_changes(before, back, law.mu, law.mu_base)
+                d_unload = _energy(re, "before", law, f * g) - _energy(re, "unloaded", law,
+                                                                        f * g)
+                d_reload = _energy(re, "unloaded", law, g) - _energy(re, "after", law, g)
+                m_uy = float(np.sum(before.mass * u_el[:, 1]))
+                size = np.hypot(*u_el.T)
+                row |= {"residual_strain": e_res,
+                        "residual_fraction": float(np.sum(before.mass * u_res[:, 1]) / m_uy),
+                        "residual_median_fraction": float(np.median(np.hypot(*u_res.T))
+                                                          / np.median(size)),
+                        "residual_displacement": float(np.linalg.norm(u_res)
+                                                       / np.linalg.norm(u_el)),
+                        "opened_after_reload": ch2["opened"],
+                        "closed_after_reload": ch2["closed"],
+                        "dissipated_energy": d_unload + d_reload,
+                        "dissipated_energy_over_elastic": (d_unload + d_reload)
+                        / abs(dg * m_uy)}
+        steps.append(row)
+    sources = {"run": file_sha256(run_path)}
+    excess = [{"unloading": st["unloading"], "residual_fraction":
+               st.get("dissipated_energy_over_elastic", np.nan) - 1.0} for st in steps]
+    return {"steps": steps, "onset": onset(steps, threshold), "threshold": threshold,
+            "onset_dissipation": onset(excess, dissipation_threshold),
+            "dissipation_threshold": dissipation_threshold,
+            "gravity": g, "units": {"secant_modulus": f"m g / l = {geo.stress_unit:.6g} N/m",
+                                    "dissipated_energy": "J", "strains": "-"},
+            "sources": sources, "version": __version__}
+
+
+def onset(steps: list[dict], threshold: float) -> float | None:
+    """The unloading fraction 1 - f where |``residual_fraction``| first exceeds
+    ``threshold``, linear between the neighbouring factors (the first factor's own
+    fraction if it already does); None if it never does, NaN if no step has a reload."""
+    pts = [(s["unloading"], s["residual_fraction"]) for s in steps
+           if np.isfinite(s.get("residual_fraction", np.nan))]
+    if not pts:
+        return math.nan
+    prev = (0.0, 0.0)
+    for x, r in pts:
+        if abs(r) > threshold:
+            x0, r0 = prev
+            return float(x0 + (threshold - abs(r0)) * (x - x0) / (abs(r) - abs(r0)))
+        prev = (x, r)
+    return None

@@ -1,0 +1,94 @@
+"""Unloading-reloading cycles (diskpile.unload): elastic inside, irreversible beyond."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from diskpile import unload
+from diskpile.analysis import Options
+from diskpile.cli.main import main
+
+#: the 60-disk test pile is 5 diameters tall: half-width slices, half-width margins
+SMALL_PILE = Options(slice_dmax=0.75, exclude_base_dmax=0.75, exclude_top_dmax=0.75)
+
+
+@pytest.fixture(scope="module")
+def cycles(reference, tmp_path_factory):
+    out = tmp_path_factory.mktemp("unload")
+    return out, unload.sweep(reference.path, out, [0.99, 0.5], options=SMALL_PILE, quiet=True)
+
+
+def test_a_small_unloading_is_elastic(cycles):
+    """1 %: no contact changes, the reload brings the pile back (mean vertical displacement
+    left: < 5 % of the unloading's; measured 0.3 %), the cycle dissipates only what its two
+    step changes must (ratio 1 +- 0.05; measured 1.003), and the secant modulus is the
+    frozen network's (10 %, the estimator's precision on a 5 D_max pile; measured 2 %)."""
+    _, r = cycles
+    s = r["steps"][0]
+    assert s["factor"] == 0.99 and s["opened"] == s["closed"] == s["sliding"] == 0
+    assert abs(s["residual_fraction"]) < 0.05
+    assert s["dissipated_energy_over_elastic"] == pytest.approx(1.0, abs=0.05)
+    assert s["secant_modulus"] == pytest.approx(s["secant_modulus_frozen_network"], rel=0.1)
+
+
+def test_a_large_unloading_is_not(cycles):
+    """50 %: contacts open, the reload leaves a residual displacement (measured 16 % of the
+    unloading's), the cycle dissipates more than its steps (measured 1.32), the secant
+    modulus falls below the network's (measured 0.65), and the onset lies between."""
+    _, r = cycles
+    s = r["steps"][1]
+    assert s["opened"] > 0
+    assert abs(s["residual_fraction"]) > 0.1
+    assert s["dissipated_energy_over_elastic"] > 1.1
+    assert s["secant_modulus"] < 0.8 * s["secant_modulus_frozen_network"]
+    assert 0.01 < r["onset"] < 0.5 and 0.01 < r["onset_dissipation"] < 0.5
+
+
+def test_the_sweep_is_reused_and_written(cycles, reference):
+    out, r = cycles
+    assert json.loads((out / unload.FILE).read_text())["steps"] == json.loads(
+        json.dumps(r["steps"]))
+    for f in ("0.99", "0.5"):
+        assert (out / f"f_{f}" / "unload" / "run.h5").exists()
+        assert (out / f"f_{f}" / "reload" / "run.h5").exists()
+    again = unload.sweep(reference.path, out, [0.99, 0.5], options=SMALL_PILE, quiet=True)
+    assert again["steps"] == json.loads(json.dumps(r["steps"]))
+
+
+def test_onset_interpolates_and_says_none():
+    steps = [{"unloading": 0.01, "residual_fraction": 0.01},
+             {"unloading": 0.1, "residual_fraction": 0.09}]
+    assert unload.onset(steps, 0.05) == pytest.approx(0.055)
+    assert unload.onset(steps, 0.5) is None
+    assert unload.onset([{"unloading": 0.1}], 0.05) != unload.onset([{"unloading": 0.1}], 0.05)
+
+
+@pytest.mark.parametrize("factors, message", [
+    ("0.9,0.95", "must be strictly decreasing"),
+    ("0.9,0", "must lie in (0, 1)"),
+    ("1.2", "must lie in (0, 1)"),
+    ("0.9,x", "expected comma-separated numbers"),
+])
+def test_bad_factors_are_one_line_errors(reference, tmp_path, capsys, factors, message):
+    rc = main(["unload", str(reference.path), "--factors", factors, "--out",
+               str(tmp_path / "u")])
+    err = capsys.readouterr().err
+    assert rc == 2 and message in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "u").exists()
+
+
+def test_a_run_without_a_before_state_is_refused(reference, tmp_path, capsys):
+    """A run file of the deposition alone: one line naming the file, exit 2."""
+    from diskpile.io import write_run
+
+    st = reference.stages["deposited"]
+    path = tmp_path / "dep" / "run.h5"
+    path.parent.mkdir()
+    write_run(path, status="complete", config=reference.config, seed=3,
+              progress={"stage": None, "results": {}}, stages={"deposited": (st.state, st.attrs)},
+              diagnostics={})
+    rc = main(["unload", str(path), "--factors", "0.9", "--out", str(tmp_path / "u")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "no stage 'before'" in err and str(path) in err
