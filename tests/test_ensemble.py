@@ -248,3 +248,24 @@ def test_voigt_decomposition_multiplies_back_to_the_pooled_ratio():
     assert p["ratio_measured_to_frozen_network"]["value"] == pytest.approx(
         (1 - 0.43**2) / (1 - 0.40**2) * 0.85)
     assert voigt_decomposition([{"area_fraction": 0.8}]) == {}
+
+
+def test_unload_cycles_of_an_ensemble(ensemble, small_cfg):
+    """run_ensemble(unload=True) reuses the piles, runs each pile's cycles at the default
+    factors, summarises them per factor (medians with errors, the onsets) into
+    unload.json and unload.png, and reports them in the section "Unloading"."""
+    from diskpile import unload
+
+    out, _ = ensemble
+    summary = run_ensemble(small_cfg, out, SEEDS, jobs=2, options=OPTIONS, unload=True)
+    sweep = json.loads((out / unload.FILE).read_text())
+    assert [s["factor"] for s in sweep["steps"]] == list(unload.DEFAULT_FACTORS)
+    first = sweep["steps"][0]
+    assert first["ratio_secant_to_frozen_network"]["n"] == len(SEEDS)
+    assert first["dissipated_energy_over_elastic"]["median"] == pytest.approx(1.0, abs=0.05)
+    assert set(sweep["onset_dissipation"]) >= {"mean", "sem", "n", "never"}
+    assert summary["unload"]["piles"] == len(SEEDS) and (out / "unload.png").exists()
+    for s in SEEDS:
+        assert (out / f"seed_{s}" / "unload" / unload.FILE).exists()
+    assert "## Unloading" in (out / "report.md").read_text()
+    assert "<h2>Unloading</h2>" in (out / "report.html").read_text()

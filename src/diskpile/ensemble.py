@@ -408,7 +408,8 @@ def map_seeds(fn, tasks: dict, jobs: int = 1, progress=None) -> dict:
 
 def run_ensemble(cfg: RunConfig, out, seeds, jobs: int = 1, dt: float | None = None,
                  options: Options = Options(), quiet: bool = True, report: bool = True,
-                 progress=None, lammps: dict | None = None, elastic: bool = False) -> dict:
+                 progress=None, lammps: dict | None = None, elastic: bool = False,
+                 unload: bool = False) -> dict:
     """Run, analyse and summarise one pile per seed.
 
     Args:
@@ -428,6 +429,9 @@ def run_ensemble(cfg: RunConfig, out, seeds, jobs: int = 1, dt: float | None = N
             run_ensemble`: ``out/elastic.json``, ``out/point_load.json``), reported in the
             sections "Anisotropy" and "Point force" (``progress(seed, what)`` as each
             pile's is done).
+        unload: also run every pile's unloading-reloading cycles
+            (:func:`diskpile.unload.run_ensemble`, the default factors: ``out/unload.json``,
+            ``out/unload.png``), reported in the section "Unloading".
 
     Returns:
         The contents of ``out/results.json``: {key: {"mean", "std", "sem", "n"}, and
@@ -483,6 +487,16 @@ def run_ensemble(cfg: RunConfig, out, seeds, jobs: int = 1, dt: float | None = N
                               "point_load_piles": point["n_piles"],
                               "files": [anisotropy.FILE, pointload.FILE]}
         md_extra, html_extra = sections(*load(out), out)
+    if unload and all(done[s][0] == "complete" for s in seeds):
+        from . import unload as unload_mod
+        from .report.elastic import unload_section
+
+        sweep = unload_mod.run_ensemble(out, seeds, jobs, options, progress=None if progress
+                                        is None else lambda s: progress(s, "cycles done"))
+        summary["unload"] = {"piles": sweep["n_piles"], "file": unload_mod.FILE,
+                             "onset_dissipation": sweep["onset_dissipation"]}
+        md, frag = unload_section(sweep, out / "unload.png", out)
+        md_extra, html_extra = md_extra + md, html_extra + frag
     atomic_write_text(out / "results.json", json.dumps(summary, indent=2) + "\n")
     atomic_write_text(out / "slices.csv", slices_csv(rows))
     atomic_write_text(out / "report.md", _markdown(summary, table(summary), figs, captions,

@@ -10,7 +10,11 @@ rest state, so its amplitude 1 - f is the one variable. Measured per factor:
 * ``secant_modulus``: E' of the unloading increment, the estimators of
   :mod:`diskpile.measure.elastic` (ratio of height slopes, debiased), and
   ``secant_modulus_frozen_network``: the same estimators on the frozen network's response
-  to the same dg (the purely elastic prediction, linear in dg);
+  to the same dg (the purely elastic prediction, linear in dg), and
+  ``secant_modulus_unilateral``: on the unilateral network's (contacts that go into
+  tension open, those over their Coulomb cap slide, :func:`diskpile.theory.frozen.
+  solve_unilateral`: a prediction of the unloading curve from the rest state alone; NaN
+  where that solve meets a mechanism);
 * ``residual_fraction``: the mass-weighted mean vertical displacement left after the
   reload, sum m u_y, over that of the unloading (the displacement conjugate to the
   gravity load: the pile's residual strain weighted as the load weighs it), the measure
@@ -60,7 +64,8 @@ from .io import Run, atomic_write_text, file_sha256, load_run
 from .measure import elastic, strain, stress
 from .theory import frozen
 
-__all__ = ["FILE", "UnloadError", "check_factors", "measure", "onset", "sweep"]
+__all__ = ["DEFAULT_FACTORS", "FILE", "STEP_KEYS", "UnloadError", "check_factors", "figure",
+           "measure", "onset", "run_ensemble", "summarise", "sweep"]
 
 #: the file :func:`sweep` writes
 FILE = "unload.json"
@@ -100,7 +105,8 @@ def sweep(run_path, out, factors, *, cycle: bool = True, options: Options = Opti
           threshold: float = 0.05, dissipation_threshold: float = 0.1,
           quiet: bool = False) -> dict:
     """Run (or reuse) the cycles of ``factors`` from the "before" state of ``run_path``
-    into ``out`` and write ``out/unload.json`` (:func:`measure`); returns its contents."""
+    into ``out`` and write ``out/unload.json`` (:func:`measure`) and the figure
+    ``out/unload.png`` (:func:`figure`); returns its contents."""
     from .protocol import Experiment
 
     fs = check_factors(factors)
@@ -129,6 +135,7 @@ def sweep(run_path, out, factors, *, cycle: bool = True, options: Options = Opti
     result = measure(run_path, runs, options, threshold, dissipation_threshold)
     Path(out).mkdir(parents=True, exist_ok=True)
     atomic_write_text(Path(out) / FILE, json.dumps(result, indent=2) + "\n")
+    figure(result, Path(out))
     return result
 
 
@@ -180,13 +187,16 @@ def measure(run_path, runs: list, options: Options = Options(), threshold: float
         after = _frame(un, "after")
         dg = after.gravity - g
         row |= {"secant_modulus": _secant(before, after, geo)}
-        try:
-            res = frozen.solve(before, dg, law)
-            row["secant_modulus_frozen_network"] = _secant(
-                before, frozen.frozen_after_frame(before, res), geo)
-        except frozen.FrozenError as e:
-            row["secant_modulus_frozen_network"] = math.nan
-            row["frozen_network_error"] = str(e)
+        for key, solve in (
+                ("frozen_network", lambda: frozen.solve(before, dg, law)),
+                ("unilateral", lambda: frozen.solve_unilateral(
+                    before, dg, law, max_residual=analysis.UNILATERAL_RESIDUAL))):
+            try:
+                row[f"secant_modulus_{key}"] = _secant(
+                    before, frozen.frozen_after_frame(before, solve()), geo)
+            except frozen.FrozenError as e:
+                row[f"secant_modulus_{key}"] = math.nan
+                row[f"{key}_error"] = str(e)
         ch = contact_changes(before, after, law.mu, law.mu_base)
         e_el = _mean_strain(before, after, geo.inner)
         row |= {"elastic_strain": e_el, "opened": ch["opened"], "closed": ch["closed"],
@@ -243,3 +253,117 @@ def onset(steps: list[dict], threshold: float) -> float | None:
             return float(x0 + (threshold - abs(r0)) * (x - x0) / (abs(r) - abs(r0)))
         prev = (x, r)
     return None
+
+
+#: the factors of ``diskpile reproduce --unload`` and of the docs' sweep
+DEFAULT_FACTORS = (0.99, 0.98, 0.95, 0.9, 0.8, 0.7, 0.5)
+#: the per-factor keys an ensemble summarises
+STEP_KEYS = ("secant_modulus", "secant_modulus_frozen_network", "secant_modulus_unilateral",
+             "ratio_secant_to_frozen_network", "residual_fraction",
+             "residual_median_fraction", "dissipated_energy_over_elastic", "opened", "closed",
+             "sliding")
+
+
+def _with_median(stats: dict, rows: list[dict]) -> dict:
+    """Each entry of ``stats`` with the median of the piles' finite values and its
+    standard error from the median absolute deviation, 1.2533 x 1.4826 MAD / sqrt(n)
+    (normal-equivalent): robust to a pile whose estimator breaks (a local collapse)."""
+    for key, entry in stats.items():
+        v = np.array([r[key] for r in rows], float)
+        v = v[np.isfinite(v)]
+        med = float(np.median(v)) if len(v) else math.nan
+        mad = float(np.median(np.abs(v - med))) if len(v) else math.nan
+        entry |= {"median": med,
+                  "median_sem": 1.2533 * 1.4826 * mad / math.sqrt(len(v)) if len(v) > 1
+                  else None}
+    return stats
+
+
+def summarise(piles: list[dict]) -> dict:
+    """An ensemble's sweep: per factor {key: {mean, std, sem, n, median, median_sem}} of
+    :data:`STEP_KEYS` over the piles (``ratio_secant_to_frozen_network`` paired pile by
+    pile; the median robust to a pile whose estimator breaks), and the statistics of the
+    piles' ``onset`` and ``onset_dissipation`` (n counts the piles that reach one;
+    ``never`` those that do not in the range)."""
+    from .ensemble import summarise as stats
+
+    steps = []
+    for k, f in enumerate(s["factor"] for s in piles[0]["steps"]):
+        rows = [p["steps"][k] | {"ratio_secant_to_frozen_network": p["steps"][k].get(
+            "secant_modulus", math.nan) / p["steps"][k].get("secant_modulus_frozen_network",
+                                                           math.nan)}
+                for p in piles if len(p["steps"]) > k]
+        rows = [{key: r.get(key, math.nan) for key in STEP_KEYS} for r in rows]
+        steps.append({"factor": f, "unloading": 1.0 - f} | _with_median(stats(rows), rows))
+    out = {"steps": steps, "n_piles": len(piles)}
+    for key in ("onset", "onset_dissipation"):
+        vals = [p[key] for p in piles]
+        out[key] = stats([{key: math.nan if v is None else v} for v in vals])[key] | {
+            "never": sum(v is None for v in vals)}
+    return out
+
+
+def _seed_sweep(run_path: Path, out: Path, factors, options: Options) -> dict:
+    return sweep(run_path, out, factors, options=options, quiet=True)
+
+
+def run_ensemble(out, seeds, jobs: int = 1, options: Options = Options(),
+                 factors=DEFAULT_FACTORS, progress=None) -> dict:
+    """The cycles of every pile of an ensemble folder (``out/seed_<s>/run.h5``) into
+    ``out/seed_<s>/unload/``, and their :func:`summarise` into ``out/unload.json`` (with
+    ``piles``: {seed: sweep}) and the figure ``out/unload.png``."""
+    from .ensemble import map_seeds, plain, seed_folder
+
+    fs = check_factors(factors)
+    tasks = {s: (seed_folder(out, s) / "run.h5", seed_folder(out, s) / "unload", fs, options)
+             for s in seeds}
+    piles = plain(map_seeds(_seed_sweep, tasks, jobs,
+                            None if progress is None else lambda s, _: progress(s)))
+    summary = summarise(list(piles.values())) | {"seeds": list(seeds), "piles": piles,
+                                                 "version": __version__}
+    atomic_write_text(Path(out) / FILE, json.dumps(summary, indent=2) + "\n")
+    figure(summary, Path(out))
+    return summary
+
+
+def figure(result: dict, folder: Path) -> Path:
+    """Secant moduli (DEM, frozen and unilateral networks) and the dissipation ratio
+    against the unloading, one pile's or an ensemble's (median +- its error), as
+    ``folder/unload.png`` and ``.pdf``; returns the PNG's path."""
+    from matplotlib.figure import Figure
+
+    from .report.figures import save
+
+    steps = result["steps"]
+    x = 100 * np.array([s["unloading"] for s in steps])
+
+    def series(key):     # one pile's values, or an ensemble's medians +- their errors
+        v = [s.get(key, math.nan) for s in steps]
+        if v and isinstance(v[0], dict):
+            return (np.array([d["median"] for d in v], float),
+                    np.array([math.nan if d["median_sem"] is None else d["median_sem"]
+                              for d in v]))
+        return np.array(v, float), None
+
+    fig = Figure(figsize=(8.0, 3.4), layout="constrained")
+    ax1, ax2 = fig.subplots(1, 2)
+    for key, label, style in (("secant_modulus", "DEM", "ko-"),
+                              ("secant_modulus_frozen_network", "frozen network", "s--"),
+                              ("secant_modulus_unilateral", "unilateral network", "^:")):
+        y, e = series(key)
+        ax1.errorbar(x, y, yerr=e, fmt=style, ms=4, capsize=2, label=label)
+    ax1.set_xscale("log")
+    ax1.set_xlabel("unloading 1 - g'/g [%]")
+    ax1.set_ylabel("secant E' [m g / l]")
+    ax1.legend(fontsize=7, frameon=False)
+    y, e = series("dissipated_energy_over_elastic")
+    ax2.errorbar(x, y, yerr=e, fmt="ko-", ms=4, capsize=2,
+                 label="dissipation / a reversible step cycle's")
+    y, e = series("residual_fraction")
+    ax2.errorbar(x, 1.0 + y, yerr=e, fmt="o--", ms=4, capsize=2, color="C3",
+                 label="1 + residual fraction")
+    ax2.axhline(1.0, color="0.7", lw=0.6)
+    ax2.set_xscale("log")
+    ax2.set_xlabel("unloading 1 - g'/g [%]")
+    ax2.legend(fontsize=7, frameon=False)
+    return save(fig, folder, "unload")[0]

@@ -1,7 +1,7 @@
 """Reproduce the paper over an ensemble of piles: one per seed, with mean +- std.
 
   diskpile reproduce [CONFIG] --out DIR [--seeds 8] [--first-seed S] [--dt DT] [--jobs J]
-                     [--slice-dmax 1.5] [--elastic] [--backend lammps [--np N]]
+                     [--slice-dmax 1.5] [--elastic] [--unload] [--backend lammps [--np N]]
 
 Runs the protocol for seeds S, S+1, ..., S+N-1 (S defaults to CONFIG's seed) in DIR/seed_<s>/
 (resumable: started again, it resumes unfinished piles and reuses finished ones), writes each
@@ -13,7 +13,9 @@ load cases in DIR/seed_<s>/elastic/, native engine), and DIR/elastic.json and
 DIR/elastic.md hold its mean +- sem over the piles whose three cases are elastic; then
 the response to a point force (``diskpile point-load``, 4 positions a pile, in
 DIR/seed_<s>/point_load/), with the ensemble's profiles in DIR/point_load.json and
-DIR/point_load.png. Exit
+DIR/point_load.png. With --unload, each pile's unloading-reloading cycles (``diskpile
+unload`` at the factors 0.99 ... 0.5, in DIR/seed_<s>/unload/), summarised in
+DIR/unload.json and DIR/unload.png. Exit
 status 0 when every pile came to rest, 1 when one did not, 2 on bad input, 130 when
 interrupted.
 """
@@ -43,6 +45,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="slice width and fit margins in largest diameters (default 1.5)")
     parser.add_argument("--elastic", action="store_true",
                         help="also measure each pile's full elastic tensor (diskpile elastic)")
+    parser.add_argument("--unload", action="store_true",
+                        help="also run each pile's unloading-reloading cycles (diskpile unload)")
     add_backend(parser)
 
 
@@ -74,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
     opts = Options(args.slice_dmax, args.slice_dmax, args.slice_dmax)
     summary = run_ensemble(cfg, out, seeds, jobs=args.jobs, dt=args.dt, options=opts,
                            progress=progress, lammps=backend_options(args),
-                           elastic=args.elastic)
+                           elastic=args.elastic, unload=args.unload)
     rows = [("quantity", "paper", "mean +- sem (n)", "std")] + table(summary)
     w0, w1, w2 = (max(len(r[i]) for r in rows) for i in range(3))
     for q, p, m, sd in rows:
@@ -88,6 +92,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {out / 'elastic.json'}, {out / 'point_load.json'} and "
               f"{out / 'point_load.png'} ({summary['elastic']['tensor_piles']} and "
               f"{summary['elastic']['point_load_piles']} elastic piles)")
+    if "unload" in summary:
+        on = summary["unload"]["onset_dissipation"]
+        print(f"unloading: onset of dissipation {100 * on['mean']:.3g} % (sem "
+              f"{100 * (on['sem'] or float('nan')):.2g} %, {on['n']} piles, {on['never']} "
+              f"never); wrote {out / 'unload.json'} and {out / 'unload.png'}")
     print(f"wrote {out / 'report.md'}, {out / 'results.json'}, {out / 'slices.csv'} and "
           f"the figures in {out / 'figures'}; per-pile reports in {out}/seed_<s>/report/")
     print(f"report: {out / 'report.html'}")

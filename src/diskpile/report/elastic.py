@@ -1,6 +1,7 @@
-"""The report's sections "Anisotropy" and "Point force", from the files ``diskpile
-elastic`` and ``diskpile point-load`` write (one pile: value +- its jackknife error; an
-ensemble: mean +- sem over the piles)."""
+"""The report's sections "Anisotropy", "Point force" and "Unloading", from the files
+``diskpile elastic``, ``diskpile point-load`` and ``diskpile unload`` write (one pile:
+value +- its jackknife error; an ensemble: mean +- sem, or median +- its error, over the
+piles)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from pathlib import Path
 
 from .page import html_table, markdown_table, value_error
 
-__all__ = ["load", "sections"]
+__all__ = ["load", "sections", "unload_section"]
 
 
 def load(folder) -> tuple[dict | None, dict | None, Path | None]:
@@ -123,4 +124,35 @@ def sections(tensor: dict | None, point: dict | None, png: Path | None, where
             data = base64.b64encode(Path(png).read_bytes()).decode("ascii")
             frags.append(f"<figure><img alt='point force' src='data:image/png;base64,"
                          f"{data}'></figure>")
+    return md, frags
+
+
+def unload_section(summary: dict, png: Path | None, where) -> tuple[list[str], list[str]]:
+    """(Markdown lines, HTML fragments) of the section "Unloading" of an ensemble's sweep
+    (:func:`diskpile.unload.run_ensemble`; medians over the piles +- their errors)."""
+    e = html.escape
+    head = ["unloading", "E'_secant / E'_network", "dissipation / steps'",
+            "residual fraction", "opened", "closed"]
+    rows = []
+    for st in summary["steps"]:
+        def med(key):
+            d = st[key]
+            return value_error(d["median"], d["median_sem"])
+        rows.append([f"{100 * st['unloading']:.3g} %", med("ratio_secant_to_frozen_network"),
+                     med("dissipated_energy_over_elastic"), med("residual_fraction"),
+                     f"{st['opened']['median']:.3g}", f"{st['closed']['median']:.3g}"])
+    on = summary["onset_dissipation"]
+    text = (f"Unloading-reloading cycles of growing amplitude from each pile's rest state "
+            f"({summary['n_piles']} piles; medians +- their errors): the onset of "
+            f"dissipation (a cycle dissipating 10 % more than its two steps must) at "
+            f"{value_error(100 * on['mean'], None if on['sem'] is None else 100 * on['sem'])}"
+            f" % unloading (mean +- sem over the {on['n']} piles that reach it; "
+            f"{on['never']} do not in the range). docs/unloading.md explains the columns.")
+    md = ["## Unloading", "", text, "", *markdown_table(head, rows, code=-1), ""]
+    frags = ["<h2>Unloading</h2>", f"<p>{e(text)}</p>", html_table(head, rows, code=-1)]
+    if png is not None and Path(png).exists():
+        md += [f"![unloading]({os.path.relpath(png, where)})", ""]
+        data = base64.b64encode(Path(png).read_bytes()).decode("ascii")
+        frags.append(f"<figure><img alt='unloading' src='data:image/png;base64,{data}'>"
+                     "</figure>")
     return md, frags
