@@ -147,7 +147,7 @@ def test_rerun_reuses_the_cases_and_the_tensor(cases, reference):
     out, r = cases
     mtime = (out / anisotropy.FILE).stat().st_mtime_ns
     again = anisotropy.pile(reference.path, out, SMALL_PILE, quiet=True)
-    assert again == json.loads(json.dumps(r))
+    assert json.dumps(again) == json.dumps(json.loads(json.dumps(r)))   # NaN-safe
     assert (out / anisotropy.FILE).stat().st_mtime_ns == mtime
 
 
@@ -201,7 +201,7 @@ def test_point_force_profiles_on_the_small_pile(reference, tmp_path):
     assert (tmp_path / "x_0.000000" / "run.h5").exists()
     assert (tmp_path / "x_0.500000" / "run.h5").exists()
     again = pointload.pile(reference.path, tmp_path, SMALL_PILE, positions=2, quiet=True)
-    assert again["dem"] == json.loads(json.dumps(r["dem"]))
+    assert json.dumps(again["dem"]) == json.dumps(r["dem"])
 
 
 def test_binned_profile_integrates_to_the_force():

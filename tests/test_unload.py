@@ -48,13 +48,13 @@ def test_a_large_unloading_is_not(cycles):
 
 def test_the_sweep_is_reused_and_written(cycles, reference):
     out, r = cycles
-    assert json.loads((out / unload.FILE).read_text())["steps"] == json.loads(
-        json.dumps(r["steps"]))
+    text = json.dumps(r["steps"])          # NaN (a failed unilateral solve) != NaN
+    assert json.dumps(json.loads((out / unload.FILE).read_text())["steps"]) == text
     for f in ("0.99", "0.5"):
         assert (out / f"f_{f}" / "unload" / "run.h5").exists()
         assert (out / f"f_{f}" / "reload" / "run.h5").exists()
     again = unload.sweep(reference.path, out, [0.99, 0.5], options=SMALL_PILE, quiet=True)
-    assert again["steps"] == json.loads(json.dumps(r["steps"]))
+    assert json.dumps(again["steps"]) == text
 
 
 def test_onset_interpolates_and_says_none():
