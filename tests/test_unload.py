@@ -92,3 +92,31 @@ def test_a_run_without_a_before_state_is_refused(reference, tmp_path, capsys):
     rc = main(["unload", str(path), "--factors", "0.9", "--out", str(tmp_path / "u")])
     err = capsys.readouterr().err
     assert rc == 2 and "no stage 'before'" in err and str(path) in err
+
+
+def test_predict_finds_a_linear_law_and_not_noise():
+    """On synthetic piles whose onset is 0.02 + 0.5 x mobilised fraction, the fit recovers
+    the law and its leave-one-out error is far below the onsets' spread; the weak fraction,
+    drawn independently, predicts nothing (loo error >= its spread)."""
+    import numpy as np
+
+    rng = np.random.default_rng(4)
+    piles = []
+    for _ in range(12):
+        m, w = rng.uniform(0.05, 0.2), rng.uniform(0.2, 0.4)
+        piles.append({"predictors": {"mobilised_fraction": m, "weak_fraction": w},
+                      "onset_dissipation": 0.02 + 0.5 * m + rng.normal(0, 0.002)})
+    piles.append({"predictors": {"mobilised_fraction": 0.1, "weak_fraction": 0.3},
+                  "onset_dissipation": None})          # never reaches it: left out
+    got = unload.predict(piles)
+    m = got["mobilised_fraction"]
+    assert m["n"] == 12 and m["slope"] == pytest.approx(0.5, rel=0.05)
+    assert m["loo_rms"] < 0.2 * m["spread"] and m["r"] > 0.95
+    w = got["weak_fraction"]
+    assert w["loo_rms"] > 0.9 * w["spread"]
+
+
+def test_rest_state_predictors_are_fractions(cycles):
+    _, r = cycles
+    for v in r["predictors"].values():
+        assert 0.0 <= v <= 1.0

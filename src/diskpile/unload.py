@@ -38,6 +38,11 @@ rest state, so its amplitude 1 - f is the one variable. Measured per factor:
   1 is the irreversible part (for a slow ramp, ``[perturb] mode = "ramp"``, the
   reversible part tends to zero instead).
 
+The rest state's own ``predictors`` of the onset: ``mobilised_fraction``, the share of
+the force-carrying contacts whose friction is mobilised beyond 0.8 (|ft| >= 0.8 mu fn;
+base contacts with mu_base), and ``weak_fraction``, the share carrying less than 0.1 of
+the mean normal force; an ensemble regresses the onsets on them (:func:`predict`).
+
 The ``onset`` is the unloading fraction 1 - f at which ``residual_fraction`` first
 exceeds ``threshold`` (default 0.05), interpolated linearly between the factors; None
 where it never does (or NaN without ``cycle``). The residual of a small cycle is floored by
@@ -65,7 +70,7 @@ from .measure import elastic, strain, stress
 from .theory import frozen
 
 __all__ = ["DEFAULT_FACTORS", "FILE", "STEP_KEYS", "UnloadError", "check_factors", "figure",
-           "measure", "onset", "run_ensemble", "summarise", "sweep"]
+           "measure", "onset", "predict", "run_ensemble", "summarise", "sweep"]
 
 #: the file :func:`sweep` writes
 FILE = "unload.json"
@@ -171,8 +176,8 @@ def measure(run_path, runs: list, options: Options = Options(), threshold: float
     """The sweep's numbers from its runs ([(factor, unload run file, reload run file or
     None)], :func:`sweep`); the contents of ``unload.json``: ``steps`` (one dict per
     factor, the keys of the module docstring), ``onset`` and ``threshold``,
-    ``onset_dissipation`` and ``dissipation_threshold``, ``gravity``, ``units`` and
-    ``sources``."""
+    ``onset_dissipation`` and ``dissipation_threshold``, ``predictors``, ``gravity``,
+    ``units`` and ``sources``."""
     cfg, before, _ = analysis.frames(run_path)
     law = cfg.contact_law()
     geo = analysis.geometry(before, cfg, options)
@@ -230,7 +235,13 @@ def measure(run_path, runs: list, options: Options = Options(), threshold: float
     sources = {"run": file_sha256(run_path)}
     excess = [{"unloading": st["unloading"], "residual_fraction":
                st.get("dissipated_energy_over_elastic", np.nan) - 1.0} for st in steps]
-    return {"steps": steps, "onset": onset(steps, threshold), "threshold": threshold,
+    carrying = before.fn > 0
+    mu_c = np.where(before.base, law.mu_base, law.mu)[carrying]
+    fn, ft = before.fn[carrying], np.abs(before.ft[carrying])
+    predictors = {"mobilised_fraction": float(np.mean(ft >= 0.8 * mu_c * fn)),
+                  "weak_fraction": float(np.mean(fn < 0.1 * fn.mean()))}
+    return {"steps": steps, "predictors": predictors,
+            "onset": onset(steps, threshold), "threshold": threshold,
             "onset_dissipation": onset(excess, dissipation_threshold),
             "dissipation_threshold": dissipation_threshold,
             "gravity": g, "units": {"secant_modulus": f"m g / l = {geo.stress_unit:.6g} N/m",
@@ -303,6 +314,31 @@ def summarise(piles: list[dict]) -> dict:
     return out
 
 
+def predict(piles: list[dict], key: str = "onset_dissipation") -> dict:
+    """The onsets ``key`` of the piles regressed on each rest-state predictor, onset = a +
+    b x predictor by least squares over the piles that reach one: {predictor: {slope,
+    intercept, r (Pearson), loo_rms (the rms error of each pile's onset predicted from the
+    others' fit), spread (the onsets' own std, the error of predicting their mean), n}}.
+    A predictor predicts where ``loo_rms`` falls clearly below ``spread``."""
+    out = {}
+    for name in ("mobilised_fraction", "weak_fraction"):
+        pts = np.array([(p["predictors"][name], p[key]) for p in piles
+                        if p.get(key) is not None and np.isfinite(p[key])], float)
+        n = len(pts)
+        if n < 3:
+            out[name] = {"n": n}
+            continue
+        x, y = pts.T
+        b, a = np.polyfit(x, y, 1)
+        loo = [y[k] - np.polyval(np.polyfit(np.delete(x, k), np.delete(y, k), 1), x[k])
+               for k in range(n)]
+        out[name] = {"slope": float(b), "intercept": float(a),
+                     "r": float(np.corrcoef(x, y)[0, 1]),
+                     "loo_rms": float(np.sqrt(np.mean(np.square(loo)))),
+                     "spread": float(np.std(y, ddof=1)), "n": n}
+    return out
+
+
 def _seed_sweep(run_path: Path, out: Path, factors, options: Options) -> dict:
     return sweep(run_path, out, factors, options=options, quiet=True)
 
@@ -311,7 +347,8 @@ def run_ensemble(out, seeds, jobs: int = 1, options: Options = Options(),
                  factors=DEFAULT_FACTORS, progress=None) -> dict:
     """The cycles of every pile of an ensemble folder (``out/seed_<s>/run.h5``) into
     ``out/seed_<s>/unload/``, and their :func:`summarise` into ``out/unload.json`` (with
-    ``piles``: {seed: sweep}) and the figure ``out/unload.png``."""
+    ``prediction``: :func:`predict`, and ``piles``: {seed: sweep}) and the figure
+    ``out/unload.png``."""
     from .ensemble import map_seeds, plain, seed_folder
 
     fs = check_factors(factors)
@@ -319,8 +356,9 @@ def run_ensemble(out, seeds, jobs: int = 1, options: Options = Options(),
              for s in seeds}
     piles = plain(map_seeds(_seed_sweep, tasks, jobs,
                             None if progress is None else lambda s, _: progress(s)))
-    summary = summarise(list(piles.values())) | {"seeds": list(seeds), "piles": piles,
-                                                 "version": __version__}
+    summary = summarise(list(piles.values())) | {
+        "prediction": predict(list(piles.values())), "seeds": list(seeds), "piles": piles,
+        "version": __version__}
     atomic_write_text(Path(out) / FILE, json.dumps(summary, indent=2) + "\n")
     figure(summary, Path(out))
     return summary
