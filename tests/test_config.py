@@ -317,3 +317,13 @@ def test_random_documents_load_or_raise_config_error(doc):
 @given(st.text(max_size=60))
 def test_random_text_loads_or_raises_config_error(text):
     check_outcome(lambda: loads(text))
+
+
+def test_config_errors_are_diskpile_errors():
+    """ConfigError is a DiskpileError (the library's one-line errors) and still a
+    ValueError (callers that caught that keep working)."""
+    from diskpile.errors import DiskpileError
+
+    with pytest.raises(ConfigError) as err:
+        RunConfig(seed=-1)
+    assert isinstance(err.value, DiskpileError) and isinstance(err.value, ValueError)

@@ -36,6 +36,7 @@ from os import PathLike
 from pathlib import Path
 from typing import Any, ClassVar, Literal, TypeVar, get_args, get_origin, get_type_hints
 
+from diskpile.errors import DiskpileError
 from diskpile.law import ContactLaw
 from diskpile.restitution import (
     clamped_collision,
@@ -78,8 +79,9 @@ MIN_STEPS_PER_CONTACT = 20
 FRACTION_SUM_TOL = 1e-9
 
 
-class ConfigError(ValueError):
-    """An invalid configuration; the message is one line naming the offending key."""
+class ConfigError(DiskpileError, ValueError):
+    """An invalid configuration; the message is one line naming the offending key (a
+    :class:`~diskpile.errors.DiskpileError`, and a ValueError as it always was)."""
 
 
 @dataclass(frozen=True)
