@@ -120,3 +120,22 @@ def test_rest_state_predictors_are_fractions(cycles):
     _, r = cycles
     for v in r["predictors"].values():
         assert 0.0 <= v <= 1.0
+
+
+def test_the_pile_report_has_the_unloading_section(reference, tmp_path):
+    """``diskpile report`` of a run with ``unload/`` beside it (as ``diskpile unload --out
+    RUN_DIR/unload`` writes) has the section "Unloading" with one row per factor."""
+    import shutil
+
+    from diskpile.report import write_report
+
+    pile = tmp_path / "pile"
+    pile.mkdir()
+    shutil.copy(reference.path, pile / "run.h5")
+    unload.sweep(pile / "run.h5", pile / "unload", [0.99, 0.9], options=SMALL_PILE,
+                 quiet=True)
+    paths = write_report(pile / "run.h5", pile / "report", SMALL_PILE)
+    md = paths["markdown"].read_text()
+    assert "## Unloading" in md and "| 1 % |" in md and "| 10 % |" in md
+    assert "![unloading](../unload/unload.png)" in md
+    assert "<h2>Unloading</h2>" in paths["html"].read_text()

@@ -128,26 +128,41 @@ def sections(tensor: dict | None, point: dict | None, png: Path | None, where
 
 
 def unload_section(summary: dict, png: Path | None, where) -> tuple[list[str], list[str]]:
-    """(Markdown lines, HTML fragments) of the section "Unloading" of an ensemble's sweep
-    (:func:`diskpile.unload.run_ensemble`; medians over the piles +- their errors)."""
+    """(Markdown lines, HTML fragments) of the section "Unloading": one pile's sweep
+    (``diskpile unload``'s unload.json) or an ensemble's (:func:`diskpile.unload.
+    run_ensemble`; medians over the piles +- their errors)."""
     e = html.escape
     head = ["unloading", "E'_secant / E'_network", "dissipation / steps'",
             "residual fraction", "opened", "closed"]
+
+    def cell(st, key):
+        v = st.get(key, math.nan)
+        if isinstance(v, dict):
+            return value_error(v["median"], v["median_sem"])
+        return value_error(v, None)
+
     rows = []
     for st in summary["steps"]:
-        def med(key):
-            d = st[key]
-            return value_error(d["median"], d["median_sem"])
-        rows.append([f"{100 * st['unloading']:.3g} %", med("ratio_secant_to_frozen_network"),
-                     med("dissipated_energy_over_elastic"), med("residual_fraction"),
-                     f"{st['opened']['median']:.3g}", f"{st['closed']['median']:.3g}"])
-    on = summary["onset_dissipation"]
-    text = (f"Unloading-reloading cycles of growing amplitude from each pile's rest state "
-            f"({summary['n_piles']} piles; medians +- their errors): the onset of "
-            f"dissipation (a cycle dissipating 10 % more than its two steps must) at "
-            f"{value_error(100 * on['mean'], None if on['sem'] is None else 100 * on['sem'])}"
-            f" % unloading (mean +- sem over the {on['n']} piles that reach it; "
-            f"{on['never']} do not in the range). docs/unloading.md explains the columns.")
+        if "ratio_secant_to_frozen_network" not in st and "secant_modulus" in st:
+            st = st | {"ratio_secant_to_frozen_network": st["secant_modulus"]
+                       / st["secant_modulus_frozen_network"]}
+        rows.append([f"{100 * st['unloading']:.3g} %",
+                     *[cell(st, k) for k in ("ratio_secant_to_frozen_network",
+                                             "dissipated_energy_over_elastic",
+                                             "residual_fraction", "opened", "closed")]])
+    on = summary.get("onset_dissipation")
+    if isinstance(on, dict):
+        sem = None if on["sem"] is None else 100 * on["sem"]
+        where_on = (f"{value_error(100 * on['mean'], sem)} % unloading (mean +- sem over "
+                    f"the {on['n']} piles that reach it; "
+                    f"{on['never']} do not in the range)")
+        who = f"each pile's rest state ({summary['n_piles']} piles; medians +- their errors)"
+    else:
+        where_on = "none in the range" if on is None else f"{100 * on:.3g} % unloading"
+        who = "the pile's rest state"
+    text = (f"Unloading-reloading cycles of growing amplitude from {who}: the onset of "
+            f"dissipation (a cycle dissipating 10 % more than its two steps must): "
+            f"{where_on}. docs/unloading.md explains the columns.")
     md = ["## Unloading", "", text, "", *markdown_table(head, rows, code=-1), ""]
     frags = ["<h2>Unloading</h2>", f"<p>{e(text)}</p>", html_table(head, rows, code=-1)]
     if png is not None and Path(png).exists():

@@ -25,6 +25,7 @@ from ..io import Run, atomic_write_text, file_sha256, load_run
 from ..results import PAPER  # the paper's numbers by results key, re-exported
 from .elastic import load as load_elastic
 from .elastic import sections as elastic_sections
+from .elastic import unload_section
 from .figures import CAPTIONS, make_figures
 from .page import (html_document, html_figures, html_table, markdown_figures,
                    markdown_table, value_error)
@@ -251,9 +252,10 @@ def cached_analysis(run_path, out_dir, options: Options = Options()) -> tuple[di
 def write_report(run_path, out_dir, options: Options = Options()) -> dict[str, Path]:
     """Write the report of ``run_path`` into ``out_dir``, reusing the analysis a previous
     report there stored for this run file and these options (:func:`cached_analysis`),
-    analysing the run otherwise. Where ``diskpile elastic`` and ``diskpile point-load``
-    wrote into ``elastic/`` and ``point_load/`` beside the run file, the report has the
-    sections "Anisotropy" and "Point force" (:mod:`diskpile.report.elastic`).
+    analysing the run otherwise. Where ``diskpile elastic``, ``diskpile point-load`` and
+    ``diskpile unload`` wrote into ``elastic/``, ``point_load/`` and ``unload/`` beside the
+    run file, the report has the sections "Anisotropy", "Point force" and "Unloading"
+    (:mod:`diskpile.report.elastic`).
 
     Returns:
         {"results": results.json, "slices": slices.csv, "markdown": report.md,
@@ -268,6 +270,11 @@ def write_report(run_path, out_dir, options: Options = Options()) -> dict[str, P
     table = _table_rows(results)
     errata = _errata(results, loads(run.config).collisions())
     md_extra, html_extra = elastic_sections(*load_elastic(Path(run_path).parent), out_dir)
+    sweep_file = Path(run_path).parent / "unload" / "unload.json"
+    if sweep_file.exists():
+        md, frag = unload_section(json.loads(sweep_file.read_text()),
+                                  sweep_file.with_suffix(".png"), out_dir)
+        md_extra, html_extra = md_extra + md, html_extra + frag
     paths = {"results": atomic_write_text(out_dir / "results.json",
                                           json.dumps(results, indent=2) + "\n"),
              "slices": atomic_write_text(out_dir / "slices.csv", slices_csv(rows)),
