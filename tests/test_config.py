@@ -327,3 +327,14 @@ def test_config_errors_are_diskpile_errors():
     with pytest.raises(ConfigError) as err:
         RunConfig(seed=-1)
     assert isinstance(err.value, DiskpileError) and isinstance(err.value, ValueError)
+
+
+def test_override_applies_dotted_keys_skips_none_and_validates():
+    from diskpile.config import override
+
+    cfg = override(RunConfig(), {"perturb.case": "shear", "perturb.shear": None,
+                                 "gravity.g": 9.0})
+    assert cfg.perturb.case == "shear" and cfg.perturb.shear == RunConfig().perturb.shear
+    assert cfg.gravity.g == 9.0
+    with pytest.raises(ConfigError, match=r"perturb.strain = 0.5: must be in"):
+        override(RunConfig(), {"perturb.strain": 0.5})

@@ -48,25 +48,12 @@ from .io import atomic_write_text, file_sha256, load_run
 from .measure import elastic, fabric, strain, stress, tensor
 from .theory import frozen, moduli
 
-__all__ = ["CASES", "FILE", "case_config", "measure", "run_cases", "write"]
+__all__ = ["CASES", "FILE", "lammps_restart", "measure", "run_cases", "write"]
 
 #: the load cases, in the order of the docstring
 CASES = ("gravity", "shear", "lateral")
 #: the file :func:`write` writes
 FILE = "elastic.json"
-
-
-def case_config(cfg: config.RunConfig, case: str, shear: float | None = None,
-                strain: float | None = None) -> config.RunConfig:
-    """``cfg`` with ``perturb.case`` = ``case`` and, where given, ``perturb.shear`` [-] and
-    ``perturb.strain`` [-] (validated like a config file)."""
-    d = cfg.to_dict()
-    d["perturb"]["case"] = case
-    if shear is not None:
-        d["perturb"]["shear"] = shear
-    if strain is not None:
-        d["perturb"]["strain"] = strain
-    return config.from_dict(d)
 
 
 def lammps_restart(src, run_path) -> Path:
@@ -93,34 +80,22 @@ def run_cases(run_path, out, *, shear: float | None = None, strain: float | None
     ``lammps``: keyword arguments of :class:`diskpile.lammps.LammpsExperiment` to run the
     shear case on LAMMPS from the run's restart (:func:`lammps_restart`); the lateral case
     has no LAMMPS form and runs natively."""
-    from .protocol import Experiment, RunError
+    from .protocol import RunError, case_start, run_case
 
-    src = load_run(run_path)
-    if "before" not in src.stages:
-        raise RunError(f"{run_path}: no stage 'before'; run the protocol to rest first")
+    src, carry = case_start(run_path)
     cfg = config.loads(src.config)
     if cfg.perturb.case != "gravity":
         raise RunError(f"{run_path}: perturb.case = {cfg.perturb.case!r}; the tensor starts "
                        "from a gravity-change run (case a)")
-    if threads is not None:
-        d = cfg.to_dict()
-        d["integration"]["threads"] = threads
-        cfg = config.from_dict(d)
-    carry = {k: (s.state, s.attrs) for k, s in src.stages.items()
-             if k in ("deposited", "before")}
     restart = None if lammps is None else lammps_restart(src, run_path)
     paths = {"gravity": Path(run_path)}
     for case in ("shear", "lateral"):
-        kw = dict(stages=("perturb", "relax_after"), start=src.stages["before"].state,
-                  carry=carry, quiet=quiet)
-        if restart is not None and case == "shear":
-            from .lammps import LammpsExperiment
-
-            exp = LammpsExperiment(case_config(cfg, case, shear, strain), Path(out) / case,
-                                   restart_from=restart, **kw, **lammps)
-        else:
-            exp = Experiment(case_config(cfg, case, shear, strain), Path(out) / case, **kw)
-        paths[case] = exp.run().path
+        case_cfg = config.override(cfg, {"perturb.case": case, "perturb.shear": shear,
+                                         "perturb.strain": strain,
+                                         "integration.threads": threads})
+        on_lammps = restart is not None and case == "shear"
+        paths[case] = run_case(case_cfg, Path(out) / case, src.stages["before"].state, carry,
+                               quiet, lammps if on_lammps else None, restart).path
     return paths
 
 

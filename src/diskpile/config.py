@@ -694,6 +694,17 @@ def from_dict(data: Mapping[str, Any], cls: type[S] = RunConfig) -> S:
     return cls(**kwargs)
 
 
+def override(cfg: RunConfig, changes: Mapping[str, Any]) -> RunConfig:
+    """``cfg`` with ``changes`` = {"section.key": value} applied (None values skipped),
+    validated like a config file (:class:`ConfigError` naming the key)."""
+    d = cfg.to_dict()
+    for dotted, value in changes.items():
+        if value is not None:
+            section, key = dotted.split(".")
+            d[section][key] = value
+    return from_dict(d)
+
+
 def loads(text: str) -> RunConfig:
     """Parse a TOML document into a validated :class:`RunConfig`."""
     try:

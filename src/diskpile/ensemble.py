@@ -472,7 +472,8 @@ def run_ensemble(cfg: RunConfig, out, seeds, jobs: int = 1, dt: float | None = N
     figs = make_figures(None, mean_results(kept), rows, out / "figures", PROFILE_FIGURES)
     captions = _captions(summary, options.slice_dmax)
     md_extra, html_extra = [], []
-    if elastic and all(done[s][0] == "complete" for s in seeds):
+    complete = all(done[s][0] == "complete" for s in seeds)
+    if elastic and complete:
         from . import anisotropy, pointload
         from .report.elastic import load, sections
 
@@ -487,7 +488,7 @@ def run_ensemble(cfg: RunConfig, out, seeds, jobs: int = 1, dt: float | None = N
                               "point_load_piles": point["n_piles"],
                               "files": [anisotropy.FILE, pointload.FILE]}
         md_extra, html_extra = sections(*load(out), out)
-    if unload and all(done[s][0] == "complete" for s in seeds):
+    if unload and complete:
         from . import unload as unload_mod
         from .report.elastic import unload_section
 

@@ -65,39 +65,22 @@ def run_positions(run_path, out, positions: int = 4, *, force: float | None = No
     arguments of :class:`diskpile.lammps.LammpsExperiment` to run them on LAMMPS from
     the run's restart (:func:`diskpile.anisotropy.lammps_restart`)."""
     from .anisotropy import lammps_restart
-    from .protocol import Experiment, RunError, point_load
+    from .protocol import RunError, case_start, point_load, run_case
 
     if positions < 1:
         raise RunError(f"positions must be >= 1, got {positions}")
-    src = load_run(run_path)
-    if "before" not in src.stages:
-        raise RunError(f"{run_path}: no stage 'before'; run the protocol to rest first")
-    d = config.loads(src.config).to_dict()
-    d["perturb"]["case"] = "point"
-    if force is not None:
-        d["perturb"]["point_force"] = force
-    if force_x is not None:
-        d["perturb"]["point_force_x"] = force_x
-    if threads is not None:
-        d["integration"]["threads"] = threads
-    carry = {k: (s.state, s.attrs) for k, s in src.stages.items()
-             if k in ("deposited", "before")}
+    src, carry = case_start(run_path)
     restart = None if lammps is None else lammps_restart(src, run_path)
     before = src.stages["before"].state
     paths = []
     for k in range(positions):
-        d["perturb"]["point_x"] = k / positions
-        cfg = config.from_dict(d)
-        kw = dict(stages=("perturb", "relax_after"), start=before, carry=carry, quiet=quiet)
-        folder = Path(out) / f"x_{k / positions:.6f}"
-        if restart is None:
-            exp = Experiment(cfg, folder, **kw)
-        else:
-            from .lammps import LammpsExperiment
-
-            exp = LammpsExperiment(cfg, folder, restart_from=restart, **kw, **lammps,
-                                   point=point_load(before, cfg.perturb, cfg.gravity.g))
-        paths.append(exp.run().path)
+        cfg = config.override(config.loads(src.config), {
+            "perturb.case": "point", "perturb.point_force": force,
+            "perturb.point_force_x": force_x, "perturb.point_x": k / positions,
+            "integration.threads": threads})
+        point = None if lammps is None else point_load(before, cfg.perturb, cfg.gravity.g)
+        paths.append(run_case(cfg, Path(out) / f"x_{k / positions:.6f}", before, carry,
+                              quiet, lammps, restart, point).path)
     return paths
 
 

@@ -416,6 +416,32 @@ class Experiment:
                             + rest, refresh=False)
 
 
+def case_start(run_path) -> tuple[Run, dict]:
+    """(the run file ``run_path``, its stored "deposited" and "before" stages as the
+    ``carry`` of a load case started from "before"); RunError without a "before" stage."""
+    src = load_run(run_path)
+    if "before" not in src.stages:
+        raise RunError(f"{run_path}: no stage 'before'; run the protocol to rest first")
+    return src, {k: (s.state, s.attrs) for k, s in src.stages.items()
+                 if k in ("deposited", "before")}
+
+
+def run_case(cfg: RunConfig, out, start: State, carry: dict, quiet: bool = False,
+             lammps: dict | None = None, restart=None, point=None) -> Outcome:
+    """Run (or reuse) the stages "perturb" and "relax_after" of ``cfg`` (its load case)
+    from ``start`` into ``out``, the stages ``carry`` copied into the run file: natively,
+    or with ``lammps`` (keyword arguments of :class:`diskpile.lammps.LammpsExperiment`) on
+    LAMMPS from its ``restart`` file of ``start`` (``point``: the point load's disk and
+    force, :func:`point_load`)."""
+    kw = dict(stages=("perturb", "relax_after"), start=start, carry=carry, quiet=quiet)
+    if lammps is None:
+        return Experiment(cfg, out, **kw).run()
+    from .lammps import LammpsExperiment
+
+    return LammpsExperiment(cfg, out, restart_from=restart, point=point, **kw,
+                            **lammps).run()
+
+
 def point_load(state: State, perturb, g: float) -> tuple[int, float, float]:
     """The load case "point" on ``state`` under gravity ``g`` [m/s^2]: (the loaded disk,
     the highest top among the disks the vertical x = ``perturb.point_x`` W crosses;

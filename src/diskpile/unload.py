@@ -97,45 +97,35 @@ def check_factors(factors) -> tuple[float, ...]:
     return fs
 
 
-def _with_factor(cfg: config.RunConfig, g: float, factor: float) -> config.RunConfig:
-    """``cfg`` starting from gravity ``g`` [m/s^2] and changing it by ``factor``."""
-    d = cfg.to_dict()
-    d["gravity"]["g"] = g
-    d["perturb"]["case"] = "gravity"
-    d["perturb"]["factor"] = factor
-    return config.from_dict(d)
-
-
 def sweep(run_path, out, factors, *, cycle: bool = True, options: Options = Options(),
           threshold: float = 0.05, dissipation_threshold: float = 0.1,
           quiet: bool = False) -> dict:
     """Run (or reuse) the cycles of ``factors`` from the "before" state of ``run_path``
     into ``out`` and write ``out/unload.json`` (:func:`measure`) and the figure
     ``out/unload.png`` (:func:`figure`); returns its contents."""
-    from .protocol import Experiment
+    from .protocol import case_start, run_case
 
     fs = check_factors(factors)
-    src = load_run(run_path)
-    if "before" not in src.stages:
-        raise UnloadError(f"{run_path}: no stage 'before'; run the protocol to rest first")
+    src, _ = case_start(run_path)
     cfg = config.loads(src.config)
     before = src.stages["before"]
     g = float(before.attrs["gravity"])
+
+    def gravity_change(g0, factor):     # from g0, gravity times factor
+        return config.override(cfg, {"gravity.g": g0, "perturb.case": "gravity",
+                                     "perturb.factor": factor})
+
     runs = []
     for f in fs:
         folder = Path(out) / f"f_{f:.6g}"
-        unloaded = Experiment(_with_factor(cfg, g, f), folder / "unload",
-                              stages=("perturb", "relax_after"), start=before.state,
-                              carry={"before": (before.state, before.attrs)},
-                              quiet=quiet).run()
+        carry = {"before": (before.state, before.attrs)}
+        unloaded = run_case(gravity_change(g, f), folder / "unload", before.state, carry,
+                            quiet)
         reloaded = None
         if cycle and unloaded.run.status == "complete":
             st = unloaded.run.stages["after"]
-            reloaded = Experiment(_with_factor(cfg, f * g, 1.0 / f), folder / "reload",
-                                  stages=("perturb", "relax_after"), start=st.state,
-                                  carry={"before": (before.state, before.attrs),
-                                         "unloaded": (st.state, st.attrs)},
-                                  quiet=quiet).run()
+            reloaded = run_case(gravity_change(f * g, 1.0 / f), folder / "reload", st.state,
+                                carry | {"unloaded": (st.state, st.attrs)}, quiet)
         runs.append((f, unloaded.path, None if reloaded is None else reloaded.path))
     result = measure(run_path, runs, options, threshold, dissipation_threshold)
     Path(out).mkdir(parents=True, exist_ok=True)
