@@ -135,9 +135,7 @@ def _tensor(before: Frame, afters: dict[str, Frame], geo: analysis.Geometry, e: 
             dg: float) -> tuple[dict, list]:
     """The tensor of one set of three "after" frames: (estimates with errors, the column
     replicates of the raw tensor for paired ratios)."""
-    fa = analysis.fields(before, afters["gravity"].pos - before.pos,
-                         stress.increment(before, afters["gravity"], geo.tess.area),
-                         _case_fields(before, afters["gravity"], geo).strain[:, 1], geo)
+    fa = _case_fields(before, afters["gravity"], geo).gravity_fields()
     fb = _case_fields(before, afters["shear"], geo)
     fc = _case_fields(before, afters["lateral"], geo)
     col = elastic.columns_of(before.pos[:, 0], before.width, geo.columns)

@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .elastic import slice_means
+from .elastic import Fields, slice_means
 from .profiles import fit_line
 
 __all__ = ["CaseFields", "COMPONENTS", "combine", "debias_shear", "estimate_lateral",
@@ -76,6 +76,14 @@ class CaseFields:
     d_max: float
     u: np.ndarray
     inner: np.ndarray
+
+    def gravity_fields(self) -> Fields:
+        """The same increments as :class:`diskpile.measure.elastic.Fields`, the input of
+        the gravity case's estimators (:func:`diskpile.measure.elastic.estimate`)."""
+        return Fields(y=self.y, stress=self.stress[:, :2], cell_area=self.cell_area,
+                      e22=self.strain[:, 1], mesh_area=self.mesh_area, uy=self.u[:, 1],
+                      inner=self.inner, slice_width=self.slice_width,
+                      interior=self.interior, d_max=self.d_max)
 
     def profiles(self, keep: np.ndarray | None = None):
         """Slice means over the interior slices of the disks ``keep`` ((N,) bool; all when
