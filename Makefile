@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
 .PHONY: test lint bench bench-peers reproduce reproduce-ensemble study-convergence \
-	study-precision clean venv
+	study-precision study-unload clean venv
 
 venv: $(STAMP)
 
@@ -46,6 +46,12 @@ study-convergence: $(STAMP)
 # 25 D_max ensemble of study-convergence, into results/precision/ and docs/precision_tables.md
 study-precision: $(STAMP)
 	$(BIN)/python studies/precision.py
+
+# unloading cycles of the 8-pile ensemble (steps and ramps) and of the 64 piles of
+# study-convergence's first width, with the incremental path and the onset's prediction,
+# into results/unload_study.json and docs/figures/unload_*.png (finished runs are reused)
+study-unload: $(STAMP)
+	$(BIN)/python studies/unload.py
 
 clean:
 	rm -rf results build *.egg-info

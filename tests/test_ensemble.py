@@ -263,9 +263,13 @@ def test_unload_cycles_of_an_ensemble(ensemble, small_cfg):
     first = sweep["steps"][0]
     assert first["ratio_secant_to_frozen_network"]["n"] == len(SEEDS)
     assert first["dissipated_energy_over_elastic"]["median"] == pytest.approx(1.0, abs=0.05)
-    assert set(sweep["onset_dissipation"]) >= {"mean", "sem", "n", "never"}
-    assert summary["unload"]["piles"] == len(SEEDS) and (out / "unload.png").exists()
+    assert first["ratio_secant_incremental_to_dem"]["n"] == len(SEEDS)
+    for key in ("onset_dissipation", "incremental_breakdown"):
+        assert set(sweep[key]) >= {"mean", "sem", "n", "never"}
+    assert set(sweep["prediction"]) == set(unload.PREDICTORS)
+    assert summary["unload"]["piles"] == len(SEEDS) and summary["unload"]["mode"] == "step"
+    assert (out / "unload.png").exists() and (out / "unload_contacts.png").exists()
     for s in SEEDS:
         assert (out / f"seed_{s}" / "unload" / unload.FILE).exists()
-    assert "## Unloading" in (out / "report.md").read_text()
-    assert "<h2>Unloading</h2>" in (out / "report.html").read_text()
+    assert "## Unloading (steps)" in (out / "report.md").read_text()
+    assert "<h2>Unloading (steps)</h2>" in (out / "report.html").read_text()

@@ -57,23 +57,65 @@ def test_the_sweep_is_reused_and_written(cycles, reference):
     assert json.dumps(again["steps"]) == text
 
 
+@pytest.fixture(scope="module")
+def ramps(reference, tmp_path_factory):
+    out = tmp_path_factory.mktemp("unload_ramp")
+    return out, unload.sweep(reference.path, out, [0.99, 0.7], mode="ramp", options=SMALL_PILE,
+                             quiet=True)
+
+
+def test_a_slow_cycle_follows_the_incremental_quasi_static_path(ramps):
+    """Gravity changed by ramps of 0.05 s: a 1 % cycle dissipates nothing beyond its
+    reversible part, which for a ramp is 0 (< 0.02; measured 0.003); at 30 % the DEM's
+    mean strain conjugate to the load is the incremental path's within 1 % (measured
+    0.09 %) where the frozen network's misses it by > 5 % (measured 6.6 %), the same
+    contact opens, the secant moduli agree within 2 % (measured 0.03 %) and the cycle
+    dissipates what the path's sliding does (within 0.01 of the increment's elastic
+    energy; measured 0.029 and 0.031)."""
+    out, r = ramps
+    assert r["mode"] == "ramp" and r["dissipation_baseline"] == 0.0
+    small, large = r["steps"]
+    assert abs(small["dissipated_energy_over_elastic"]) < 0.02
+    assert large["load_strain_incremental"] == pytest.approx(large["load_strain"], rel=0.01)
+    assert abs(large["load_strain_frozen_network"] / large["load_strain"] - 1) > 0.05
+    assert large["opened"] == large["opened_incremental"] == 1
+    assert large["secant_modulus_incremental"] == pytest.approx(large["secant_modulus"],
+                                                                rel=0.02)
+    assert large["dissipated_energy_over_elastic_incremental"] == pytest.approx(
+        large["dissipated_energy_over_elastic"], abs=0.01)
+    assert r["incremental"]["breakdown"] is None       # the path reaches 30 % on this pile
+    assert (out / "unload.png").exists() and (out / "unload_contacts.png").exists()
+
+
+def test_the_onset_has_its_bracket_and_error(cycles):
+    """The onset lies in its bracket of factors, its error the bracket's width / sqrt(12)."""
+    _, r = cycles
+    for key in ("onset", "onset_dissipation"):
+        lo, hi = r[f"{key}_bracket"]
+        assert lo <= r[key] <= hi
+        assert r[f"{key}_err"] == pytest.approx((hi - lo) / 12 ** 0.5)
+
+
 def test_onset_interpolates_and_says_none():
     steps = [{"unloading": 0.01, "residual_fraction": 0.01},
              {"unloading": 0.1, "residual_fraction": 0.09}]
     assert unload.onset(steps, 0.05) == pytest.approx(0.055)
-    assert unload.onset(steps, 0.5) is None
+    assert unload.onset(steps, 0.5) is None and unload.onset_bracket(steps, 0.5) is None
+    assert unload.onset_bracket(steps, 0.05) == [0.01, 0.1]
     assert unload.onset([{"unloading": 0.1}], 0.05) != unload.onset([{"unloading": 0.1}], 0.05)
 
 
-@pytest.mark.parametrize("factors, message", [
-    ("0.9,0.95", "must be strictly decreasing"),
-    ("0.9,0", "must lie in (0, 1)"),
-    ("1.2", "must lie in (0, 1)"),
-    ("0.9,x", "expected comma-separated numbers"),
+@pytest.mark.parametrize("factors, extra, message", [
+    ("0.9,0.95", [], "must be strictly decreasing"),
+    ("0.9,0", [], "must lie in (0, 1)"),
+    ("1.2", [], "must lie in (0, 1)"),
+    ("0.9,x", [], "expected comma-separated numbers"),
+    ("0.9", ["--mode", "ramp", "--ramp-time", "-1"], "--ramp-time must be >= 0"),
 ])
-def test_bad_factors_are_one_line_errors(reference, tmp_path, capsys, factors, message):
+def test_bad_factors_are_one_line_errors(reference, tmp_path, capsys, factors, extra,
+                                         message):
     rc = main(["unload", str(reference.path), "--factors", factors, "--out",
-               str(tmp_path / "u")])
+               str(tmp_path / "u"), *extra])
     err = capsys.readouterr().err
     assert rc == 2 and message in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "u").exists()
@@ -119,7 +161,7 @@ def test_predict_finds_a_linear_law_and_not_noise():
 def test_rest_state_predictors_are_fractions(cycles):
     _, r = cycles
     for v in r["predictors"].values():
-        assert 0.0 <= v <= 1.0
+        assert 0.0 <= v <= 1.0             # the path breaks down within 50 % on this pile
 
 
 def test_the_pile_report_has_the_unloading_section(reference, tmp_path):
@@ -136,6 +178,7 @@ def test_the_pile_report_has_the_unloading_section(reference, tmp_path):
                  quiet=True)
     paths = write_report(pile / "run.h5", pile / "report", SMALL_PILE)
     md = paths["markdown"].read_text()
-    assert "## Unloading" in md and "| 1 % |" in md and "| 10 % |" in md
+    assert "## Unloading (steps)" in md and "| 1 % |" in md and "| 10 % |" in md
     assert "![unloading](../unload/unload.png)" in md
-    assert "<h2>Unloading</h2>" in paths["html"].read_text()
+    assert "![contact changes](../unload/unload_contacts.png)" in md
+    assert "<h2>Unloading (steps)</h2>" in paths["html"].read_text()

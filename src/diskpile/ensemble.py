@@ -409,7 +409,7 @@ def map_seeds(fn, tasks: dict, jobs: int = 1, progress=None) -> dict:
 def run_ensemble(cfg: RunConfig, out, seeds, jobs: int = 1, dt: float | None = None,
                  options: Options = Options(), quiet: bool = True, report: bool = True,
                  progress=None, lammps: dict | None = None, elastic: bool = False,
-                 unload: bool = False) -> dict:
+                 unload: bool | str = False) -> dict:
     """Run, analyse and summarise one pile per seed.
 
     Args:
@@ -431,7 +431,8 @@ def run_ensemble(cfg: RunConfig, out, seeds, jobs: int = 1, dt: float | None = N
             pile's is done).
         unload: also run every pile's unloading-reloading cycles
             (:func:`diskpile.unload.run_ensemble`, the default factors: ``out/unload.json``,
-            ``out/unload.png``), reported in the section "Unloading".
+            ``out/unload.png``), reported in the section "Unloading"; "ramp": each change
+            of gravity a ramp (``out/unload_ramp.*``); True or "step": a step.
 
     Returns:
         The contents of ``out/results.json``: {key: {"mean", "std", "sem", "n"}, and
@@ -492,12 +493,19 @@ def run_ensemble(cfg: RunConfig, out, seeds, jobs: int = 1, dt: float | None = N
         from . import unload as unload_mod
         from .report.elastic import unload_section
 
+        mode = "ramp" if unload == "ramp" else "step"
+        name = unload_mod.folder_name(mode)
         sweep = unload_mod.run_ensemble(out, seeds, jobs, options, progress=None if progress
-                                        is None else lambda s: progress(s, "cycles done"))
-        summary["unload"] = {"piles": sweep["n_piles"], "file": unload_mod.FILE,
-                             "onset_dissipation": sweep["onset_dissipation"]}
-        md, frag = unload_section(sweep, out / "unload.png", out)
-        md_extra, html_extra = md_extra + md, html_extra + frag
+                                        is None else lambda s: progress(s, "cycles done"),
+                                        mode=mode)
+        summary["unload"] = {"piles": sweep["n_piles"], "file": f"{name}.json", "mode": mode,
+                             "onset_dissipation": sweep["onset_dissipation"],
+                             "incremental_breakdown": sweep["incremental_breakdown"]}
+        for other in ("unload", "unload_ramp"):     # both modes' sweeps where they exist
+            if (out / f"{other}.json").exists():
+                md, frag = unload_section(json.loads((out / f"{other}.json").read_text()),
+                                          out / f"{other}.png", out)
+                md_extra, html_extra = md_extra + md, html_extra + frag
     atomic_write_text(out / "results.json", json.dumps(summary, indent=2) + "\n")
     atomic_write_text(out / "slices.csv", slices_csv(rows))
     atomic_write_text(out / "report.md", _markdown(summary, table(summary), figs, captions,

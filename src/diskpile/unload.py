@@ -65,7 +65,7 @@ from .analysis import Options, contact_changes
 from .engine import diagnostics
 from .errors import DiskpileError
 from .frame import Frame
-from .io import Run, atomic_write_text, file_sha256, load_run
+from .io import Run, atomic_write_bytes, atomic_write_text, file_sha256, load_run
 from .measure import elastic, strain, stress
 from .theory import frozen
 
@@ -99,10 +99,12 @@ def check_factors(factors) -> tuple[float, ...]:
 
 def sweep(run_path, out, factors, *, cycle: bool = True, options: Options = Options(),
           threshold: float = 0.05, dissipation_threshold: float = 0.1,
+          mode: str | None = None, ramp_time: float | None = None,
           quiet: bool = False) -> dict:
     """Run (or reuse) the cycles of ``factors`` from the "before" state of ``run_path``
     into ``out`` and write ``out/unload.json`` (:func:`measure`) and the figure
-    ``out/unload.png`` (:func:`figure`); returns its contents."""
+    ``out/unload.png`` (:func:`figure`); returns its contents. ``mode`` ("step" or
+    "ramp") and ``ramp_time`` [s] override the run's ``[perturb]`` (None: the run's)."""
     from .protocol import case_start, run_case
 
     fs = check_factors(factors)
@@ -113,7 +115,8 @@ def sweep(run_path, out, factors, *, cycle: bool = True, options: Options = Opti
 
     def gravity_change(g0, factor):     # from g0, gravity times factor
         return config.override(cfg, {"gravity.g": g0, "perturb.case": "gravity",
-                                     "perturb.factor": factor})
+                                     "perturb.factor": factor, "perturb.mode": mode,
+                                     "perturb.ramp_time": ramp_time})
 
     runs = []
     for f in fs:
@@ -131,6 +134,10 @@ def sweep(run_path, out, factors, *, cycle: bool = True, options: Options = Opti
     Path(out).mkdir(parents=True, exist_ok=True)
     atomic_write_text(Path(out) / FILE, json.dumps(result, indent=2) + "\n")
     figure(result, Path(out))
+    done = [(f, u) for f, u, _ in runs if load_run(u).status == "complete"]
+    if done:
+        f, u = min(done, key=lambda fu: abs(fu[0] - MAP_FACTOR))
+        contact_map(run_path, u, Path(out))
     return result
 
 
@@ -161,17 +168,120 @@ def _secant(before: Frame, after: Frame, geo) -> float:
     return float(est["youngs_modulus"])
 
 
+def _keys(fr: Frame) -> dict:
+    """{(i, j): index} of a Frame's contacts."""
+    return {k: n for n, k in enumerate(zip(fr.i.tolist(), fr.j.tolist()))}
+
+
+def _where(before: Frame, after: Frame, law, geo) -> dict:
+    """Where the contacts that the increment opened, and those sliding after it, were in
+    the rest state: medians of the contact point's height over the pile's (``_height``,
+    y / h), of the normal force over the mean (``_force``) and of the mobilised friction
+    |ft| / (mu fn) (``_mobilised``); NaN where there are none."""
+    kb, ka = _keys(before), _keys(after)
+    opened = np.array([k not in ka for k in kb], bool)
+    cap = np.where(after.base, law.mu_base, law.mu) * after.fn
+    at_cap = (after.fn > 0) & (np.abs(after.ft) >= analysis.SLIDING * cap)
+    sliding = np.zeros(len(before.i), bool)
+    for k, n in ka.items():
+        if at_cap[n] and k in kb:
+            sliding[kb[k]] = True
+    y = (before.pos[before.i, 1] + before.arm_i[:, 1]) / geo.h
+    carrying = before.fn > 0
+    force = before.fn / before.fn[carrying].mean()
+    mob = np.abs(before.ft) / np.maximum(np.where(before.base, law.mu_base, law.mu)
+                                         * before.fn, 1e-300)
+
+    def med(v, m):
+        return float(np.median(v[m])) if m.any() else math.nan
+
+    return {"opened_height": med(y, opened), "opened_force": med(force, opened),
+            "opened_mobilised": med(mob, opened), "sliding_height": med(y, sliding),
+            "sliding_force": med(force, sliding), "sliding_mobilised": med(mob, sliding)}
+
+
+def _load_strain(before: Frame, du: np.ndarray) -> float:
+    """sum m u_y / sum m y [-]: the mean vertical strain conjugate to the gravity load
+    (the relative rise of the centre of mass; exactly e for a uniform strain u_y = e y)."""
+    return float(np.sum(before.mass * du[:, 1]) / np.sum(before.mass * before.pos[:, 1]))
+
+
+def _leg(run: Run, start: str, end: str, law, g_start: float, g_end: float,
+         ramp: bool) -> float:
+    """Energy dissipated [J] over one leg of a cycle, from its stored states: the
+    mechanical energy at the start under g_start, plus the work of the change of g
+    (step: sum m y_start dg at once; ramp, quasi-static: dg sum m (y_start + y_end) / 2),
+    minus the energy at the end under g_end."""
+    y0, y1 = (run.stages[s].state.unwrapped[:, 1] for s in (start, end))
+    m = run.stages[start].state.mass
+    dg = g_end - g_start
+    work = dg * float(np.sum(m * (0.5 * (y0 + y1) if ramp else y0)))
+    return _energy(run, start, law, g_start) + work - _energy(run, end, law, g_end)
+
+
+def _incremental(before: Frame, factors, law, geo, cycle: bool, step: float) -> tuple:
+    """Per factor the incremental quasi-static path's keys (:mod:`diskpile.theory.
+    incremental`), and the path's summary (breakdown, step)."""
+    from .theory import incremental
+
+    paths = incremental.cycle_paths(before, law, factors, cycle=cycle, step=step)
+    path = paths["path"]
+    rows = {}
+    for r in paths["rows"]:
+        st = r["unloaded"]
+        du = st.q.reshape(-1, 3)[:, :2]
+        ch = path.changes(st)
+        try:
+            e_sec = _secant(before, path.frame_at(st), geo)
+        except frozen.FrozenError:
+            e_sec = math.nan
+        row = {"secant_modulus_incremental": e_sec,
+               "load_strain_incremental": _load_strain(before, du),
+               "opened_incremental": ch["opened"], "closed_incremental": ch["closed"],
+               "sliding_incremental": ch["sliding"]}
+        back = r["reloaded"]
+        if back is not None:
+            m_uy = float(np.sum(before.mass * du[:, 1]))
+            res = back.q.reshape(-1, 3)[:, :2]
+            dg = (r["factor"] - 1.0) * before.gravity
+            row |= {"residual_fraction_incremental": float(np.sum(before.mass * res[:, 1])
+                                                           / m_uy),
+                    "dissipated_energy_incremental": back.dissipated,
+                    "dissipated_energy_over_elastic_incremental":
+                        back.dissipated / abs(dg * m_uy)}
+        elif "reload_breakdown" in r:
+            row["incremental_reload_error"] = r["reload_breakdown"]
+        rows[r["factor"]] = row
+    b = paths["breakdown"]
+    summary = {"breakdown": None if b is None else b["unloading"],
+               "breakdown_reason": None if b is None else b["reason"],
+               "step": step, "min_step": paths["min_step"]}
+    return rows, summary
+
+
+#: load step of the incremental prediction (fraction of g): the breakdown moves by < 1 %
+#: of g between 0.0025 and 0.00125 (tests/test_incremental.py)
+INCREMENTAL_STEP = 0.0025
+
+
 def measure(run_path, runs: list, options: Options = Options(), threshold: float = 0.05,
-            dissipation_threshold: float = 0.1) -> dict:
+            dissipation_threshold: float = 0.1, incremental_step: float = INCREMENTAL_STEP
+            ) -> dict:
     """The sweep's numbers from its runs ([(factor, unload run file, reload run file or
     None)], :func:`sweep`); the contents of ``unload.json``: ``steps`` (one dict per
     factor, the keys of the module docstring), ``onset`` and ``threshold``,
-    ``onset_dissipation`` and ``dissipation_threshold``, ``predictors``, ``gravity``,
-    ``units`` and ``sources``."""
+    ``onset_dissipation`` and ``dissipation_threshold`` (each with ``_err`` and
+    ``_bracket``), ``incremental`` (the quasi-static path's breakdown), ``predictors``,
+    ``mode``, ``gravity``, ``units`` and ``sources``."""
     cfg, before, _ = analysis.frames(run_path)
     law = cfg.contact_law()
     geo = analysis.geometry(before, cfg, options)
     g = before.gravity
+    modes = {config.loads(load_run(u).config).perturb.mode for _, u, _ in runs}
+    mode = modes.pop() if len(modes) == 1 else "mixed"
+    ramp = mode == "ramp"
+    inc_rows, inc = _incremental(before, [f for f, _, _ in runs], law, geo,
+                                 any(r is not None for _, _, r in runs), incremental_step)
     steps = []
     for f, unload_path, reload_path in runs:
         un = load_run(unload_path)
@@ -187,56 +297,66 @@ def measure(run_path, runs: list, options: Options = Options(), threshold: float
                 ("unilateral", lambda: frozen.solve_unilateral(
                     before, dg, law, max_residual=analysis.UNILATERAL_RESIDUAL))):
             try:
+                res = solve()
                 row[f"secant_modulus_{key}"] = _secant(
-                    before, frozen.frozen_after_frame(before, solve()), geo)
+                    before, frozen.frozen_after_frame(before, res), geo)
+                row[f"load_strain_{key}"] = _load_strain(before, res.du)
             except frozen.FrozenError as e:
                 row[f"secant_modulus_{key}"] = math.nan
                 row[f"{key}_error"] = str(e)
         ch = contact_changes(before, after, law.mu, law.mu_base)
-        e_el = _mean_strain(before, after, geo.inner)
-        row |= {"elastic_strain": e_el, "opened": ch["opened"], "closed": ch["closed"],
-                "sliding": ch["sliding_after"], "contacts_before": ch["contacts_before"]}
         u_el = after.pos - before.pos
+        row |= {"elastic_strain": _mean_strain(before, after, geo.inner),
+                "load_strain": _load_strain(before, u_el), "opened": ch["opened"],
+                "closed": ch["closed"], "sliding": ch["sliding_after"],
+                "contacts_before": ch["contacts_before"]} | _where(before, after, law, geo)
+        row |= inc_rows.get(f, {})
         if reload_path is not None:
             re = load_run(reload_path)
             row["reload_status"] = re.status
             if re.status == "complete":
                 back = _frame(re, "after")
                 u_res = back.pos - before.pos
-                e_res = _mean_strain(before, back, geo.inner)
                 ch2 = contact_changes(before, back, law.mu, law.mu_base)
-                d_unload = _energy(re, "before", law, f * g) - _energy(re, "unloaded", law,
-                                                                        f * g)
-                d_reload = _energy(re, "unloaded", law, g) - _energy(re, "after", law, g)
+                dissipated = (_leg(re, "before", "unloaded", law, g, f * g, ramp)
+                              + _leg(re, "unloaded", "after", law, f * g, g, ramp))
                 m_uy = float(np.sum(before.mass * u_el[:, 1]))
-                size = np.hypot(*u_el.T)
-                row |= {"residual_strain": e_res,
+                row |= {"residual_strain": _mean_strain(before, back, geo.inner),
+                        "residual_load_strain": _load_strain(before, u_res),
                         "residual_fraction": float(np.sum(before.mass * u_res[:, 1]) / m_uy),
                         "residual_median_fraction": float(np.median(np.hypot(*u_res.T))
-                                                          / np.median(size)),
+                                                          / np.median(np.hypot(*u_el.T))),
                         "residual_displacement": float(np.linalg.norm(u_res)
                                                        / np.linalg.norm(u_el)),
                         "opened_after_reload": ch2["opened"],
                         "closed_after_reload": ch2["closed"],
-                        "dissipated_energy": d_unload + d_reload,
-                        "dissipated_energy_over_elastic": (d_unload + d_reload)
-                        / abs(dg * m_uy)}
+                        "dissipated_energy": dissipated,
+                        "dissipated_energy_over_elastic": dissipated / abs(dg * m_uy)}
         steps.append(row)
-    sources = {"run": file_sha256(run_path)}
+    # the reversible part of a cycle's dissipation: a step cycle's dashpots take the
+    # elastic energy of both increments (ratio 1); a quasi-static ramp's nothing (0)
+    baseline = 0.0 if ramp else 1.0
     excess = [{"unloading": st["unloading"], "residual_fraction":
-               st.get("dissipated_energy_over_elastic", np.nan) - 1.0} for st in steps]
+               st.get("dissipated_energy_over_elastic", np.nan) - baseline} for st in steps]
     carrying = before.fn > 0
     mu_c = np.where(before.base, law.mu_base, law.mu)[carrying]
     fn, ft = before.fn[carrying], np.abs(before.ft[carrying])
     predictors = {"mobilised_fraction": float(np.mean(ft >= 0.8 * mu_c * fn)),
-                  "weak_fraction": float(np.mean(fn < 0.1 * fn.mean()))}
-    return {"steps": steps, "predictors": predictors,
-            "onset": onset(steps, threshold), "threshold": threshold,
-            "onset_dissipation": onset(excess, dissipation_threshold),
-            "dissipation_threshold": dissipation_threshold,
-            "gravity": g, "units": {"secant_modulus": f"m g / l = {geo.stress_unit:.6g} N/m",
-                                    "dissipated_energy": "J", "strains": "-"},
-            "sources": sources, "version": __version__}
+                  "weak_fraction": float(np.mean(fn < 0.1 * fn.mean())),
+                  "incremental_breakdown": math.nan if inc["breakdown"] is None
+                  else inc["breakdown"]}
+    out = {"steps": steps, "predictors": predictors, "incremental": inc, "mode": mode,
+           "dissipation_baseline": baseline}
+    for key, rows, thr in (("onset", steps, threshold),
+                           ("onset_dissipation", excess, dissipation_threshold)):
+        lo_hi = onset_bracket(rows, thr)
+        out |= {key: onset(rows, thr), f"{key}_bracket": lo_hi,
+                f"{key}_err": None if lo_hi is None else (lo_hi[1] - lo_hi[0]) / math.sqrt(12)}
+    return out | {
+        "threshold": threshold, "dissipation_threshold": dissipation_threshold,
+        "gravity": g, "units": {"secant_modulus": f"m g / l = {geo.stress_unit:.6g} N/m",
+                                "dissipated_energy": "J", "strains": "-"},
+        "sources": {"run": file_sha256(run_path)}, "version": __version__}
 
 
 def onset(steps: list[dict], threshold: float) -> float | None:
@@ -248,7 +368,7 @@ def onset(steps: list[dict], threshold: float) -> float | None:
     if not pts:
         return math.nan
     prev = (0.0, 0.0)
-    for x, r in pts:
+    for x, r in pts:  # the same walk as onset_bracket, interpolating
         if abs(r) > threshold:
             x0, r0 = prev
             return float(x0 + (threshold - abs(r0)) * (x - x0) / (abs(r) - abs(r0)))
@@ -256,13 +376,41 @@ def onset(steps: list[dict], threshold: float) -> float | None:
     return None
 
 
+def onset_bracket(steps: list[dict], threshold: float) -> list[float] | None:
+    """[lo, hi]: the unloadings of the last factor below and the first above
+    ``threshold`` (:func:`onset`; lo = 0 if the first factor is already above), the
+    interval the onset is interpolated in; None where there is no onset. The onset's
+    ``_err`` is its width / sqrt(12) (the rms error of a point placed in an interval
+    where it is uniform)."""
+    pts = [(s["unloading"], s["residual_fraction"]) for s in steps
+           if np.isfinite(s.get("residual_fraction", np.nan))]
+    lo = 0.0
+    for x, r in pts:
+        if abs(r) > threshold:
+            return [lo, float(x)]
+        lo = float(x)
+    return None
+
+
 #: the factors of ``diskpile reproduce --unload`` and of the docs' sweep
 DEFAULT_FACTORS = (0.99, 0.98, 0.95, 0.9, 0.8, 0.7, 0.5)
 #: the per-factor keys an ensemble summarises
 STEP_KEYS = ("secant_modulus", "secant_modulus_frozen_network", "secant_modulus_unilateral",
-             "ratio_secant_to_frozen_network", "residual_fraction",
-             "residual_median_fraction", "dissipated_energy_over_elastic", "opened", "closed",
-             "sliding")
+             "secant_modulus_incremental", "ratio_secant_to_frozen_network",
+             "ratio_secant_incremental_to_dem", "load_strain", "load_strain_frozen_network",
+             "load_strain_incremental", "ratio_load_strain_incremental_to_dem",
+             "residual_load_strain", "residual_fraction", "residual_fraction_incremental",
+             "residual_median_fraction", "dissipated_energy_over_elastic",
+             "dissipated_energy_over_elastic_incremental", "opened", "opened_incremental",
+             "closed", "closed_incremental", "sliding", "sliding_incremental",
+             "opened_height", "opened_force", "opened_mobilised", "sliding_mobilised")
+#: the paired ratios :func:`summarise` forms pile by pile: {key: (numerator, denominator)}
+RATIOS = {"ratio_secant_to_frozen_network": ("secant_modulus",
+                                             "secant_modulus_frozen_network"),
+          "ratio_secant_incremental_to_dem": ("secant_modulus_incremental", "secant_modulus"),
+          "ratio_load_strain_incremental_to_dem": ("load_strain_incremental", "load_strain")}
+#: the rest-state predictors of the onset :func:`predict` tries
+PREDICTORS = ("mobilised_fraction", "weak_fraction", "incremental_breakdown")
 
 
 def _with_median(stats: dict, rows: list[dict]) -> dict:
@@ -290,30 +438,34 @@ def summarise(piles: list[dict]) -> dict:
 
     steps = []
     for k, f in enumerate(s["factor"] for s in piles[0]["steps"]):
-        rows = [p["steps"][k] | {"ratio_secant_to_frozen_network": p["steps"][k].get(
-            "secant_modulus", math.nan) / p["steps"][k].get("secant_modulus_frozen_network",
-                                                           math.nan)}
+        rows = [p["steps"][k] | {r: p["steps"][k].get(a, math.nan)
+                                 / p["steps"][k].get(b, math.nan)
+                                 for r, (a, b) in RATIOS.items()}
                 for p in piles if len(p["steps"]) > k]
         rows = [{key: r.get(key, math.nan) for key in STEP_KEYS} for r in rows]
         steps.append({"factor": f, "unloading": 1.0 - f} | _with_median(stats(rows), rows))
     out = {"steps": steps, "n_piles": len(piles)}
-    for key in ("onset", "onset_dissipation"):
-        vals = [p[key] for p in piles]
+    for key, vals in (("onset", [p["onset"] for p in piles]),
+                      ("onset_dissipation", [p["onset_dissipation"] for p in piles]),
+                      ("incremental_breakdown", [p.get("incremental", {}).get("breakdown")
+                                                 for p in piles])):
         out[key] = stats([{key: math.nan if v is None else v} for v in vals])[key] | {
             "never": sum(v is None for v in vals)}
     return out
 
 
 def predict(piles: list[dict], key: str = "onset_dissipation") -> dict:
-    """The onsets ``key`` of the piles regressed on each rest-state predictor, onset = a +
-    b x predictor by least squares over the piles that reach one: {predictor: {slope,
+    """The onsets ``key`` of the piles regressed on each rest-state predictor
+    (:data:`PREDICTORS`), onset = a + b x predictor by least squares over the piles that
+    reach one and have the predictor (a path that never breaks down has none): {predictor: {slope,
     intercept, r (Pearson), loo_rms (the rms error of each pile's onset predicted from the
     others' fit), spread (the onsets' own std, the error of predicting their mean), n}}.
     A predictor predicts where ``loo_rms`` falls clearly below ``spread``."""
     out = {}
-    for name in ("mobilised_fraction", "weak_fraction"):
-        pts = np.array([(p["predictors"][name], p[key]) for p in piles
-                        if p.get(key) is not None and np.isfinite(p[key])], float)
+    for name in PREDICTORS:
+        pts = np.array([(p["predictors"].get(name, math.nan), p[key]) for p in piles
+                        if p.get(key) is not None], float).reshape(-1, 2)
+        pts = pts[np.isfinite(pts).all(axis=1)]
         n = len(pts)
         if n < 3:
             out[name] = {"n": n}
@@ -329,41 +481,96 @@ def predict(piles: list[dict], key: str = "onset_dissipation") -> dict:
     return out
 
 
-def _seed_sweep(run_path: Path, out: Path, factors, options: Options) -> dict:
-    return sweep(run_path, out, factors, options=options, quiet=True)
+def _seed_sweep(run_path: Path, out: Path, factors, options: Options, mode, ramp_time) -> dict:
+    return sweep(run_path, out, factors, options=options, mode=mode, ramp_time=ramp_time,
+                 quiet=True)
+
+
+def folder_name(mode: str | None) -> str:
+    """The name of an ensemble's sweep, its piles' folders and files: "unload" (the
+    runs' own mode or "step") or "unload_ramp"."""
+    return "unload_ramp" if mode == "ramp" else "unload"
 
 
 def run_ensemble(out, seeds, jobs: int = 1, options: Options = Options(),
-                 factors=DEFAULT_FACTORS, progress=None) -> dict:
+                 factors=DEFAULT_FACTORS, progress=None, mode: str | None = None,
+                 ramp_time: float | None = None) -> dict:
     """The cycles of every pile of an ensemble folder (``out/seed_<s>/run.h5``) into
-    ``out/seed_<s>/unload/``, and their :func:`summarise` into ``out/unload.json`` (with
-    ``prediction``: :func:`predict`, and ``piles``: {seed: sweep}) and the figure
-    ``out/unload.png``."""
+    ``out/seed_<s>/<name>/`` (:func:`folder_name` of ``mode``), and their
+    :func:`summarise` into ``out/<name>.json`` (with ``prediction``: :func:`predict`, and
+    ``piles``: {seed: sweep}) and the figures ``out/<name>.png`` and
+    ``out/<name>_contacts.png`` (the first pile's map)."""
     from .ensemble import map_seeds, plain, seed_folder
 
     fs = check_factors(factors)
-    tasks = {s: (seed_folder(out, s) / "run.h5", seed_folder(out, s) / "unload", fs, options)
-             for s in seeds}
+    name = folder_name(mode)
+    tasks = {s: (seed_folder(out, s) / "run.h5", seed_folder(out, s) / name, fs, options,
+                 mode, ramp_time) for s in seeds}
     piles = plain(map_seeds(_seed_sweep, tasks, jobs,
                             None if progress is None else lambda s, _: progress(s)))
     summary = summarise(list(piles.values())) | {
         "prediction": predict(list(piles.values())), "seeds": list(seeds), "piles": piles,
-        "version": __version__}
-    atomic_write_text(Path(out) / FILE, json.dumps(summary, indent=2) + "\n")
-    figure(summary, Path(out))
+        "mode": mode or "step", "version": __version__}
+    atomic_write_text(Path(out) / f"{name}.json", json.dumps(summary, indent=2) + "\n")
+    figure(summary, Path(out), name)
+    first = seed_folder(out, seeds[0]) / name / "unload_contacts.png"
+    if first.exists():
+        for ext in ("png", "pdf"):
+            atomic_write_bytes(Path(out) / f"{name}_contacts.{ext}",
+                               first.with_suffix(f".{ext}").read_bytes())
     return summary
 
 
-def figure(result: dict, folder: Path) -> Path:
-    """Secant moduli (DEM, frozen and unilateral networks) and the dissipation ratio
-    against the unloading, one pile's or an ensemble's (median +- its error), as
-    ``folder/unload.png`` and ``.pdf``; returns the PNG's path."""
+#: the factor of the contact maps (the one nearest it that ran)
+MAP_FACTOR = 0.9
+
+
+def contact_map(run_path, unload_path, folder: Path, step: float = INCREMENTAL_STEP) -> Path:
+    """Maps of the contacts that the unloading of ``unload_path`` (a run from the "before"
+    state of ``run_path``) opened, closed and left sliding, the DEM's beside the
+    incremental path's at the same gravity (where it gets there), as
+    ``folder/unload_contacts.png`` and ``.pdf``; returns the PNG's path."""
+    from .report.figures import fig_contact_changes, save
+    from .theory import incremental
+
+    cfg, before, _ = analysis.frames(run_path)
+    law = cfg.contact_law()
+    after = _frame(load_run(unload_path), "after")
+    kb, ka = _keys(before), _keys(after)
+    cap = np.where(after.base, law.mu_base, law.mu) * after.fn
+    at_cap = (after.fn > 0) & (np.abs(after.ft) >= analysis.SLIDING * cap)
+    f = after.gravity / before.gravity
+    panels = [(f"DEM, {100 * (1 - f):.3g} % unloading", {
+        "opened": (before, np.array([k not in ka for k in kb], bool)),
+        "sliding": (before, np.array([k in ka and at_cap[ka[k]] for k in kb], bool)),
+        "closed": (after, np.array([k not in kb for k in ka], bool))})]
+    path, st = incremental.start(before, law)
+    try:
+        st = incremental.advance(path, st, after.gravity, law, step=step)
+        ch = path.changes(st)
+        panels.append(("incremental quasi-static path", {
+            key: (path.frame, ch[f"{key}_mask"]) for key in ("opened", "sliding", "closed")}))
+    except incremental.Breakdown as e:
+        panels[0] = (panels[0][0] + f" (the path breaks down at "
+                     f"{100 * (1 - e.gravity / before.gravity):.3g} %)", panels[0][1])
+    return save(fig_contact_changes(before, panels), folder, "unload_contacts")[0]
+
+
+def figure(result: dict, folder: Path, name: str = "unload") -> Path:
+    """Three panels against the unloading, one pile's sweep or an ensemble's (median +-
+    its error): the secant moduli (DEM, frozen and unilateral networks, the incremental
+    path); the cycle's dissipation over the elastic energy of its increment above its
+    reversible part (the baseline: 1 for steps, 0 for a ramp) and the residual fraction,
+    DEM and incremental path; and the load-strain loops, g'/g against the mean strain
+    conjugate to the load (sum m u_y / sum m y) at the end of each leg, unloaded and
+    reloaded. Saved as ``folder/<name>.png`` and ``.pdf``; returns the PNG's path."""
     from matplotlib.figure import Figure
 
     from .report.figures import save
 
     steps = result["steps"]
     x = 100 * np.array([s["unloading"] for s in steps])
+    base = result.get("dissipation_baseline", 0.0 if result.get("mode") == "ramp" else 1.0)
 
     def series(key):     # one pile's values, or an ensemble's medians +- their errors
         v = [s.get(key, math.nan) for s in steps]
@@ -373,25 +580,46 @@ def figure(result: dict, folder: Path) -> Path:
                               for d in v]))
         return np.array(v, float), None
 
-    fig = Figure(figsize=(8.0, 3.4), layout="constrained")
-    ax1, ax2 = fig.subplots(1, 2)
+    fig = Figure(figsize=(11.5, 3.6), layout="constrained")
+    ax1, ax2, ax3 = fig.subplots(1, 3)
     for key, label, style in (("secant_modulus", "DEM", "ko-"),
                               ("secant_modulus_frozen_network", "frozen network", "s--"),
-                              ("secant_modulus_unilateral", "unilateral network", "^:")):
+                              ("secant_modulus_unilateral", "unilateral network", "^:"),
+                              ("secant_modulus_incremental", "incremental path", "D-.")):
         y, e = series(key)
         ax1.errorbar(x, y, yerr=e, fmt=style, ms=4, capsize=2, label=label)
-    ax1.set_xscale("log")
-    ax1.set_xlabel("unloading 1 - g'/g [%]")
     ax1.set_ylabel("secant E' [m g / l]")
-    ax1.legend(fontsize=7, frameon=False)
-    y, e = series("dissipated_energy_over_elastic")
-    ax2.errorbar(x, y, yerr=e, fmt="ko-", ms=4, capsize=2,
-                 label="dissipation / a reversible step cycle's")
-    y, e = series("residual_fraction")
-    ax2.errorbar(x, 1.0 + y, yerr=e, fmt="o--", ms=4, capsize=2, color="C3",
-                 label="1 + residual fraction")
-    ax2.axhline(1.0, color="0.7", lw=0.6)
-    ax2.set_xscale("log")
-    ax2.set_xlabel("unloading 1 - g'/g [%]")
-    ax2.legend(fontsize=7, frameon=False)
-    return save(fig, folder, "unload")[0]
+    for key, label, style, shift in (
+            ("dissipated_energy_over_elastic", "dissipation (DEM)", "ko-", base),
+            ("dissipated_energy_over_elastic_incremental", "dissipation (incremental)",
+             "kD-.", 0.0),
+            ("residual_fraction", "residual fraction (DEM)", "o--", 0.0),
+            ("residual_fraction_incremental", "residual fraction (incremental)", "D:", 0.0)):
+        y, e = series(key)
+        ax2.errorbar(x, y - shift, yerr=e, fmt=style, ms=4, capsize=2, label=label,
+                     color="C3" if "residual" in key else None)
+    ax2.axhline(0.0, color="0.7", lw=0.6)
+    ax2.set_ylabel("irreversible share [-]")
+    for ax in (ax1, ax2):
+        ax.set_xscale("log")
+        ax.set_xlabel("unloading 1 - g'/g [%]")
+        ax.legend(fontsize=7, frameon=False)
+    f = np.array([s["factor"] for s in steps])
+    for suffix, label, color in (("", "DEM", "k"), ("_incremental", "incremental path", "C2")):
+        down, _ = series(f"load_strain{suffix}")
+        back, _ = series("residual_load_strain" if not suffix else "residual_fraction"
+                         "_incremental")
+        if suffix:
+            back = back * down
+        for k in range(len(f)):
+            if np.isfinite(down[k]):
+                ax3.plot([0.0, 1e5 * down[k], 1e5 * back[k]], [1.0, f[k], 1.0], "-o",
+                         color=color, ms=3, lw=0.8, alpha=0.8,
+                         label=label if k == 0 else None)
+    y, _ = series("load_strain_frozen_network")
+    ax3.plot(1e5 * y, f, "--", color="C0", lw=0.8, label="frozen network")
+    ax3.set_xlabel("mean strain sum m u_y / sum m y [1e-5]")
+    ax3.set_ylabel("g'/g")
+    ax3.legend(fontsize=7, frameon=False)
+    ax3.set_title("load-strain loops (end of each leg)", fontsize=9)
+    return save(fig, folder, name)[0]

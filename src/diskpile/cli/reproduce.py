@@ -1,7 +1,8 @@
 """Reproduce the paper over an ensemble of piles: one per seed, with mean +- std.
 
   diskpile reproduce [CONFIG] --out DIR [--seeds 8] [--first-seed S] [--dt DT] [--jobs J]
-                     [--slice-dmax 1.5] [--elastic] [--unload] [--backend lammps [--np N]]
+                     [--slice-dmax 1.5] [--elastic] [--unload [step|ramp]]
+                     [--backend lammps [--np N]]
 
 Runs the protocol for seeds S, S+1, ..., S+N-1 (S defaults to CONFIG's seed) in DIR/seed_<s>/
 (resumable: started again, it resumes unfinished piles and reuses finished ones), writes each
@@ -15,7 +16,9 @@ the response to a point force (``diskpile point-load``, 4 positions a pile, in
 DIR/seed_<s>/point_load/), with the ensemble's profiles in DIR/point_load.json and
 DIR/point_load.png. With --unload, each pile's unloading-reloading cycles (``diskpile
 unload`` at the factors 0.99 ... 0.5, in DIR/seed_<s>/unload/), summarised in
-DIR/unload.json and DIR/unload.png. Exit
+DIR/unload.json, DIR/unload.png and DIR/unload_contacts.png; with --unload ramp, each
+change of gravity a ramp (``[perturb] ramp_time``) instead of a step, in
+DIR/seed_<s>/unload_ramp/ and DIR/unload_ramp.*. Exit
 status 0 when every pile came to rest, 1 when one did not, 2 on bad input, 130 when
 interrupted.
 """
@@ -45,8 +48,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="slice width and fit margins in largest diameters (default 1.5)")
     parser.add_argument("--elastic", action="store_true",
                         help="also measure each pile's full elastic tensor (diskpile elastic)")
-    parser.add_argument("--unload", action="store_true",
-                        help="also run each pile's unloading-reloading cycles (diskpile unload)")
+    parser.add_argument("--unload", nargs="?", const="step", choices=("step", "ramp"),
+                        default=None,
+                        help="also run each pile's unloading-reloading cycles (diskpile "
+                             "unload), each change of gravity a step (default) or a ramp")
     add_backend(parser)
 
 
@@ -93,10 +98,14 @@ def run(args: argparse.Namespace) -> int:
               f"{out / 'point_load.png'} ({summary['elastic']['tensor_piles']} and "
               f"{summary['elastic']['point_load_piles']} elastic piles)")
     if "unload" in summary:
-        on = summary["unload"]["onset_dissipation"]
-        print(f"unloading: onset of dissipation {100 * on['mean']:.3g} % (sem "
-              f"{100 * (on['sem'] or float('nan')):.2g} %, {on['n']} piles, {on['never']} "
-              f"never); wrote {out / 'unload.json'} and {out / 'unload.png'}")
+        u = summary["unload"]
+        for key, what in (("onset_dissipation", "onset of dissipation"),
+                          ("incremental_breakdown", "the quasi-static path's breakdown")):
+            on = u[key]
+            print(f"unloading ({u['mode']}): {what} {100 * on['mean']:.3g} % (sem "
+                  f"{100 * (on['sem'] or float('nan')):.2g} %, {on['n']} piles, "
+                  f"{on['never']} never)")
+        print(f"wrote {out / u['file']} and its figures")
     print(f"wrote {out / 'report.md'}, {out / 'results.json'}, {out / 'slices.csv'} and "
           f"the figures in {out / 'figures'}; per-pile reports in {out}/seed_<s>/report/")
     print(f"report: {out / 'report.html'}")

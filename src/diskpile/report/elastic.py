@@ -130,44 +130,68 @@ def sections(tensor: dict | None, point: dict | None, png: Path | None, where
 def unload_section(summary: dict, png: Path | None, where) -> tuple[list[str], list[str]]:
     """(Markdown lines, HTML fragments) of the section "Unloading": one pile's sweep
     (``diskpile unload``'s unload.json) or an ensemble's (:func:`diskpile.unload.
-    run_ensemble`; medians over the piles +- their errors)."""
+    run_ensemble`; medians over the piles +- their errors), with the incremental
+    quasi-static path beside the DEM, and its contact map beside ``png``."""
     e = html.escape
-    head = ["unloading", "E'_secant / E'_network", "dissipation / steps'",
-            "residual fraction", "opened", "closed"]
+    ramp = summary.get("mode") == "ramp"
+    base = 0.0 if ramp else 1.0
+    head = ["unloading", "E'_secant / E'_network", "E'_incremental / E'_DEM",
+            "dissipation (irreversible)", "residual fraction", "residual (incremental)",
+            "opened", "opened (incremental)"]
 
-    def cell(st, key):
+    def cell(st, key, shift=0.0):
         v = st.get(key, math.nan)
         if isinstance(v, dict):
-            return value_error(v["median"], v["median_sem"])
-        return value_error(v, None)
+            return value_error(v["median"] - shift, v["median_sem"])
+        return value_error(v - shift, None)
 
     rows = []
     for st in summary["steps"]:
         if "ratio_secant_to_frozen_network" not in st and "secant_modulus" in st:
             st = st | {"ratio_secant_to_frozen_network": st["secant_modulus"]
-                       / st["secant_modulus_frozen_network"]}
+                       / st["secant_modulus_frozen_network"],
+                       "ratio_secant_incremental_to_dem":
+                           st.get("secant_modulus_incremental", math.nan)
+                           / st["secant_modulus"]}
         rows.append([f"{100 * st['unloading']:.3g} %",
-                     *[cell(st, k) for k in ("ratio_secant_to_frozen_network",
-                                             "dissipated_energy_over_elastic",
-                                             "residual_fraction", "opened", "closed")]])
+                     cell(st, "ratio_secant_to_frozen_network"),
+                     cell(st, "ratio_secant_incremental_to_dem"),
+                     cell(st, "dissipated_energy_over_elastic", base),
+                     *[cell(st, k) for k in ("residual_fraction",
+                                             "residual_fraction_incremental", "opened",
+                                             "opened_incremental")]])
     on = summary.get("onset_dissipation")
     if isinstance(on, dict):
-        sem = None if on["sem"] is None else 100 * on["sem"]
-        where_on = (f"{value_error(100 * on['mean'], sem)} % unloading (mean +- sem over "
-                    f"the {on['n']} piles that reach it; "
-                    f"{on['never']} do not in the range)")
+        def stat(d):
+            sem = None if d["sem"] is None else 100 * d["sem"]
+            return (f"{value_error(100 * d['mean'], sem)} % unloading (mean +- sem over "
+                    f"the {d['n']} piles that reach it; {d['never']} do not in the range)")
+        where_on = stat(on)
+        broke = stat(summary["incremental_breakdown"])
         who = f"each pile's rest state ({summary['n_piles']} piles; medians +- their errors)"
     else:
-        where_on = "none in the range" if on is None else f"{100 * on:.3g} % unloading"
+        def pct(v, err=None):
+            return "none in the range" if v is None else \
+                f"{value_error(100 * v, None if err is None else 100 * err)} % unloading"
+        where_on = pct(on, summary.get("onset_dissipation_err"))
+        broke = pct(summary.get("incremental", {}).get("breakdown"))
         who = "the pile's rest state"
-    text = (f"Unloading-reloading cycles of growing amplitude from {who}: the onset of "
-            f"dissipation (a cycle dissipating 10 % more than its two steps must): "
-            f"{where_on}. docs/unloading.md explains the columns.")
-    md = ["## Unloading", "", text, "", *markdown_table(head, rows, code=-1), ""]
-    frags = ["<h2>Unloading</h2>", f"<p>{e(text)}</p>", html_table(head, rows, code=-1)]
-    if png is not None and Path(png).exists():
-        md += [f"![unloading]({os.path.relpath(png, where)})", ""]
-        data = base64.b64encode(Path(png).read_bytes()).decode("ascii")
-        frags.append(f"<figure><img alt='unloading' src='data:image/png;base64,{data}'>"
-                     "</figure>")
+    how = "ramps" if ramp else "steps"
+    text = (f"Unloading-reloading cycles of growing amplitude from {who}, each change of "
+            f"gravity by {how}: the onset of dissipation (a cycle dissipating 10 % of its "
+            f"increment's elastic energy beyond its reversible part): {where_on}. The "
+            f"incremental quasi-static path of the rest state meets its first mechanism at "
+            f"{broke}. docs/unloading.md explains the columns.")
+    title = f"Unloading ({how})"
+    md = [f"## {title}", "", text, "", *markdown_table(head, rows, code=-1), ""]
+    frags = [f"<h2>{e(title)}</h2>", f"<p>{e(text)}</p>", html_table(head, rows, code=-1)]
+    if png is not None:
+        png = Path(png)
+        for fig, alt in ((png, "unloading"),
+                         (png.with_name(png.stem + "_contacts.png"), "contact changes")):
+            if fig.exists():
+                md += [f"![{alt}]({os.path.relpath(fig, where)})", ""]
+                data = base64.b64encode(fig.read_bytes()).decode("ascii")
+                frags.append(f"<figure><img alt='{alt}' src='data:image/png;base64,{data}'>"
+                             "</figure>")
     return md, frags

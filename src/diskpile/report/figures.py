@@ -26,8 +26,8 @@ from ..frame import Frame  # noqa: E402
 from ..measure.tessellation import Tessellation  # noqa: E402
 from ..results import PAPER  # noqa: E402
 
-__all__ = ["FIGURES", "CAPTIONS", "PAPER_LINES", "PROFILE_FIGURES", "make_figures", "save",
-           "voronoi_cells"]
+__all__ = ["FIGURES", "CAPTIONS", "PAPER_LINES", "PROFILE_FIGURES", "fig_contact_changes",
+           "make_figures", "save", "voronoi_cells"]
 
 DPI = 150
 RC = {"font.size": 11, "axes.labelsize": 12, "axes.titlesize": 12, "legend.fontsize": 9,
@@ -316,6 +316,23 @@ def fig_pile(frame: Frame, tess: Tessellation | None = None) -> Figure:
     return fig
 
 
+def _segments(frame: Frame, mask=None) -> tuple[list[np.ndarray], np.ndarray]:
+    """Line segments (centre to centre; base contacts down to the base) of the contacts
+    in ``mask`` (all: None), drawn at the three periodic shifts; and each one's contact
+    index."""
+    w = frame.width
+    sel = np.ones(len(frame.i), bool) if mask is None else np.asarray(mask, bool)
+    x = np.mod(frame.pos[:, 0], w)
+    p0 = np.stack([x[frame.i], frame.pos[frame.i, 1]], 1)
+    br = frame.branch.copy()
+    br[frame.base] *= 0.5     # base contacts: down to the base line
+    p1 = p0 + br
+    idx = np.flatnonzero(sel)
+    segs = [np.stack([p0[k] + [s * w, 0.0], p1[k] + [s * w, 0.0]])
+            for s in (-1, 0, 1) for k in idx]
+    return segs, np.tile(idx, 3)
+
+
 def fig_force_chains(frame: Frame) -> Figure:
     """Fig. 1b: contacts as lines, width proportional to fn."""
     w = frame.width
@@ -323,24 +340,48 @@ def fig_force_chains(frame: Frame) -> Figure:
     fig = _figure(7, 7 * top / w + 1.0)
     ax = _ax(fig)
     _circles(ax, frame.pos, frame.radius, w, color="#eeeeee")
-    x = np.mod(frame.pos[:, 0], w)
-    p0 = np.stack([x[frame.i], frame.pos[frame.i, 1]], 1)
-    br = frame.branch.copy()
-    br[frame.base] *= 0.5     # base contacts: down to the base line
-    p1 = p0 + br
     fn = np.asarray(frame.fn, float)
     scale = 4.0 / fn.max() if fn.size and fn.max() > 0 else 0.0
-    segs, lw = [], []
-    for s in (-1, 0, 1):
-        off = np.array([s * w, 0.0])
-        for a, b, f in zip(p0 + off, p1 + off, fn):
-            segs.append(np.stack([a, b]))
-            lw.append(max(f * scale, 0.05))
+    segs, which = _segments(frame)
+    lw = np.maximum(fn[which] * scale, 0.05)
     ax.add_collection(LineCollection(segs, linewidths=lw, colors="#b2182b", capstyle="round"))
     _box(ax, w, top)
     ax.set_title(f"force chains ({len(fn)} contacts; max fn = {fn.max() if fn.size else 0:.3g} N)")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
+    return fig
+
+
+def fig_contact_changes(before: Frame, panels: list[tuple[str, dict]]) -> Figure:
+    """Maps of the contacts an increment changed: per panel (title, {"opened", "sliding",
+    "closed": each (a Frame, a mask over its contacts)}), the rest state's force network
+    in grey (width ~ fn), opened contacts red, sliding (at the cap after it) green, closed
+    (new) blue."""
+    w = before.width
+    top = float(np.max(before.pos[:, 1] + before.radius)) * 1.03
+    fig = _figure(4.2 * len(panels), 4.2 * top / w + 0.9)
+    fn = np.asarray(before.fn, float)
+    scale = 2.0 / fn.max() if fn.size and fn.max() > 0 else 0.0
+    for ax, (title, ch) in zip(np.atleast_1d(fig.subplots(1, len(panels))), panels):
+        _circles(ax, before.pos, before.radius, w, color="#f4f4f4")
+        segs, which = _segments(before)
+        ax.add_collection(LineCollection(segs, linewidths=np.maximum(fn[which] * scale, 0.05),
+                                         colors="0.6"))
+        counts = []
+        for key, color in (("opened", "#d7301f"), ("sliding", "#1a9850"),
+                           ("closed", "#2166ac")):
+            frame, mask = ch[key]
+            if not np.any(mask):
+                counts.append(f"{key} 0")
+                continue
+            segs, _ = _segments(frame, mask)
+            ax.add_collection(LineCollection(segs, linewidths=2.0, colors=color,
+                                             label=key))
+            counts.append(f"{key} {len(segs) // 3}")
+        _box(ax, w, top)
+        ax.set_title(f"{title}\n{', '.join(counts)}", fontsize=8)
+        ax.set_xticks([])
+        ax.set_yticks([])
     return fig
 
 

@@ -253,9 +253,9 @@ def write_report(run_path, out_dir, options: Options = Options()) -> dict[str, P
     """Write the report of ``run_path`` into ``out_dir``, reusing the analysis a previous
     report there stored for this run file and these options (:func:`cached_analysis`),
     analysing the run otherwise. Where ``diskpile elastic``, ``diskpile point-load`` and
-    ``diskpile unload`` wrote into ``elastic/``, ``point_load/`` and ``unload/`` beside the
-    run file, the report has the sections "Anisotropy", "Point force" and "Unloading"
-    (:mod:`diskpile.report.elastic`).
+    ``diskpile unload`` wrote into ``elastic/``, ``point_load/`` and ``unload/`` (or
+    ``unload_ramp/``) beside the run file, the report has the sections "Anisotropy",
+    "Point force" and "Unloading" (:mod:`diskpile.report.elastic`).
 
     Returns:
         {"results": results.json, "slices": slices.csv, "markdown": report.md,
@@ -270,11 +270,12 @@ def write_report(run_path, out_dir, options: Options = Options()) -> dict[str, P
     table = _table_rows(results)
     errata = _errata(results, loads(run.config).collisions())
     md_extra, html_extra = elastic_sections(*load_elastic(Path(run_path).parent), out_dir)
-    sweep_file = Path(run_path).parent / "unload" / "unload.json"
-    if sweep_file.exists():
-        md, frag = unload_section(json.loads(sweep_file.read_text()),
-                                  sweep_file.with_suffix(".png"), out_dir)
-        md_extra, html_extra = md_extra + md, html_extra + frag
+    for name in ("unload", "unload_ramp"):
+        sweep_file = Path(run_path).parent / name / "unload.json"
+        if sweep_file.exists():
+            md, frag = unload_section(json.loads(sweep_file.read_text()),
+                                      sweep_file.with_suffix(".png"), out_dir)
+            md_extra, html_extra = md_extra + md, html_extra + frag
     paths = {"results": atomic_write_text(out_dir / "results.json",
                                           json.dumps(results, indent=2) + "\n"),
              "slices": atomic_write_text(out_dir / "slices.csv", slices_csv(rows)),

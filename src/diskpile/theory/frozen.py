@@ -553,7 +553,7 @@ def _worst_per_disk(frame: Frame, candidate: np.ndarray, violation: np.ndarray) 
 
 
 def solve_unilateral(frame: Frame, dg: float, law=None, *, max_iter: int = 50,
-                     **kw) -> FrozenResponse:
+                     extra=None, **kw) -> FrozenResponse:
     """Response of the frozen network without tension or over-cap friction (active set).
 
     Starts from the network of :func:`solve` (the same keywords, the same sliding rule,
@@ -596,6 +596,8 @@ def solve_unilateral(frame: Frame, dg: float, law=None, *, max_iter: int = 50,
         dg: g_after - g_before [m/s^2].
         law: as :func:`network`.
         max_iter: the most linear solves; :class:`FrozenError` if contacts still change.
+        extra: (3N,) a generalised load added to the gravity change's [N, N, N m] (e.g.
+            the out-of-balance forces an incremental path carries), or None.
         **kw: the keywords of :func:`solve`.
 
     Returns:
@@ -617,8 +619,10 @@ def solve_unilateral(frame: Frame, dg: float, law=None, *, max_iter: int = 50,
         net = network(frame, law, drop=drop | opened, free=free | freed, **net_kw)
         fn_o = np.where(opened, frame.fn, 0.0)
         ft_o = np.where(opened, frame.ft, 0.0)
-        extra = net.bt.T @ ft_o - net.bn.T @ fn_o if opened.any() else None
-        res = _respond(frame, dg, net, sliding, extra, **kw)
+        release = net.bt.T @ ft_o - net.bn.T @ fn_o if opened.any() else None
+        if extra is not None:
+            release = extra if release is None else release + extra
+        res = _respond(frame, dg, net, sliding, release, **kw)
         fn1, ft1 = frame.fn + res.dfn, frame.ft + res.dft
         tension = net.keep & (fn1 < 0)
         over = net.keep & ~tension & (net.kt > 0) & (np.abs(ft1) > mu_c * fn1)
@@ -647,22 +651,34 @@ def frozen_after_frame(before: Frame, result: FrozenResponse) -> Frame:
     block stiffness just above the null test, moved far by the load)."""
     if result.du.shape != before.pos.shape or len(result.dfn) != len(before.i):
         raise FrozenError("frozen after frame: the result belongs to another frame")
-    pos = before.pos + result.du
+    return displaced_frame(before, result.du, before.fn + result.dfn,
+                           before.ft + result.dft, before.gravity + result.dg,
+                           result.strain, result.affine)
+
+
+def displaced_frame(before: Frame, du: np.ndarray, fn: np.ndarray, ft: np.ndarray,
+                    gravity: float, strain: float = 0.0, affine=None) -> Frame:
+    """The Frame of ``before``'s contacts (the same order) after the displacements ``du``
+    (N, 2) [m], with forces ``fn``, ``ft`` (C,) [N] under ``gravity`` [m/s^2]: disk-pair
+    normals recomputed from the displaced centres (the branch stretched by ``strain``, the
+    period by 1 + strain, ``affine`` (N, 2) the affine part of ``du``), the base normal
+    (0, -1). Raises :class:`FrozenError` where the displaced disks overlap beyond what a
+    Frame allows."""
+    pos = before.pos + du
     normal = np.array(before.normal)
     disk = ~before.base
-    u = result.du - result.affine          # periodic: the same for a disk and its images
+    u = du if affine is None else du - affine   # periodic: the same for a disk's images
     b = before.branch[disk] + u[before.j[disk]] - u[before.i[disk]]
-    b[:, 0] += result.strain * before.branch[disk, 0]
+    b[:, 0] += strain * before.branch[disk, 0]
     normal[disk] = b / np.hypot(*b.T)[:, None]
     try:
-        return Frame.from_arrays(before.width * (1.0 + result.strain), pos, before.radius,
-                                 before.mass, before.i, before.j, normal,
-                                 before.fn + result.dfn, before.ft + result.dft,
-                                 before.gravity + result.dg)
+        return Frame.from_arrays(before.width * (1.0 + strain), pos, before.radius,
+                                 before.mass, before.i, before.j, normal, fn, ft, gravity)
     except FrameError as e:    # e.g. a disk on a near-mechanism moved far by the load
         raise FrozenError(f"frozen network: the predicted state is not a valid frame ({e}): "
                           "the load drives a near-mechanism of the network") from None
 
 
 __all__ = ["FrozenError", "FrozenResponse", "Network", "network", "stiffness", "load",
-           "affine_stretch", "virial", "solve", "solve_unilateral", "frozen_after_frame"]
+           "affine_stretch", "virial", "solve", "solve_unilateral", "frozen_after_frame",
+           "displaced_frame"]
