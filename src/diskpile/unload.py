@@ -4,52 +4,65 @@ For each gravity factor f of a strictly decreasing list in (0, 1), two resumable
 from the run's "before" state (``OUT/f_<f>/unload/run.h5``: gravity times f, relaxed to
 rest, stored as "after"; with ``cycle``, ``OUT/f_<f>/reload/run.h5``: from that state,
 gravity times 1 / f, back to g, relaxed, stored as "after" beside "before" and
-"unloaded"), step or ramp as ``[perturb] mode`` says. Each cycle starts from the same
-rest state, so its amplitude 1 - f is the one variable. Measured per factor:
+"unloaded"), each change a step or a ramp as ``[perturb] mode`` says (or ``mode``). Each
+cycle starts from the same rest state, so its amplitude 1 - f is the one variable and the
+unloaded states trace the envelope of the unloading curve. Measured per factor:
 
 * ``secant_modulus``: E' of the unloading increment, the estimators of
-  :mod:`diskpile.measure.elastic` (ratio of height slopes, debiased), and
-  ``secant_modulus_frozen_network``: the same estimators on the frozen network's response
-  to the same dg (the purely elastic prediction, linear in dg), and
-  ``secant_modulus_unilateral``: on the unilateral network's (contacts that go into
-  tension open, those over their Coulomb cap slide, :func:`diskpile.theory.frozen.
-  solve_unilateral`: a prediction of the unloading curve from the rest state alone; NaN
-  where that solve meets a mechanism);
-* ``residual_fraction``: the mass-weighted mean vertical displacement left after the
-  reload, sum m u_y, over that of the unloading (the displacement conjugate to the
-  gravity load: the pile's residual strain weighted as the load weighs it), the measure
-  of irreversibility the ``onset`` uses; beside it ``residual_median_fraction``, the
-  median over the disks of |u| left over the median |u| of the unloading (a per-disk
-  view; the rest criterion's residual motion sets its floor),
-  ``residual_displacement`` = ||u after the reload|| / ||u unloaded||, and
-  ``elastic_strain``, ``residual_strain``: the slopes of u_y against y over the interior
-  disks (the mean vertical strains of the unloading and of what the reload leaves);
+  :mod:`diskpile.measure.elastic` (ratio of height slopes, debiased), and the same
+  estimators on three predictions from the rest state alone:
+  ``secant_modulus_frozen_network`` (the frozen network's response to the same dg: the
+  purely elastic prediction, linear in dg), ``secant_modulus_unilateral`` (one active-set
+  solve without tension or over-cap friction, :func:`diskpile.theory.frozen.
+  solve_unilateral`) and ``secant_modulus_incremental`` (the incremental quasi-static
+  path, :mod:`diskpile.theory.incremental`: the network updated step by step with the
+  contacts that open, close, slide and stick again); NaN where a prediction meets a
+  mechanism;
+* ``load_strain`` = sum m u_y / sum m y, the mean vertical strain conjugate to the
+  gravity load (exactly e for a uniform strain u_y = e y; no slice fit, so it is the
+  precise comparison), with ``_frozen_network``, ``_unilateral``, ``_incremental``; the
+  tangent stiffness between successive factors over the network's,
+  ``tangent_ratio_to_frozen_network`` (``tangent_ratio_incremental``), from it;
+* ``residual_fraction``: the load strain left after the reload over that of the
+  unloading (``residual_load_strain`` itself; ``residual_fraction_incremental`` the
+  path's), the measure of irreversibility the ``onset`` uses; beside it
+  ``residual_median_fraction``, the median over the disks of |u| left over the median |u|
+  of the unloading, ``residual_displacement`` = ||u after the reload|| / ||u unloaded||,
+  and ``elastic_strain``, ``residual_strain``: the slopes of u_y against y over the
+  interior disks. The rest criterion's residual motion floors the DEM's residuals (a few
+  per cent at 1 %); the incremental path's have no floor;
 * ``opened``, ``closed``, ``sliding``: contacts opened and closed by the unloading and at
   the Coulomb limit after it (:func:`diskpile.analysis.contact_changes`), and after the
-  reload ``opened_after_reload``, ``closed_after_reload``;
-* ``dissipated_energy`` [J]: over the cycle, from the stored states alone: at a change of
-  g the mechanical energy (elastic + m g y + kinetic) jumps by sum m y dg with no
-  dissipation; in a relaxation at fixed g what it loses is dissipated; so
-  D = [E(before, f g) - E(unloaded, f g)] + [E(unloaded, g) - E(reloaded, g)].
-  A step change of the load dissipates, even in a linear elastic pile, the elastic energy
-  of its increment (the pile overshoots and the dashpots take it), so a reversible step
-  cycle dissipates |dg sum m u_y| (twice 1/2 |dg sum m u_y|);
-  ``dissipated_energy_over_elastic`` = D / |dg sum m u_y| is then 1, and its excess over
-  1 is the irreversible part (for a slow ramp, ``[perturb] mode = "ramp"``, the
-  reversible part tends to zero instead).
+  reload ``opened_after_reload``, ``closed_after_reload``; where they were in the rest
+  state: ``opened_height`` (median contact height over the pile's), ``opened_force``
+  (median fn over the mean), ``opened_mobilised`` (median |ft| / (mu fn)), and the same
+  ``sliding_*`` for the contacts sliding after it; the path's ``opened_incremental``,
+  ``closed_incremental``, ``sliding_incremental`` and ``opened_agreement_incremental``,
+  |DEM's opened and the path's| / |either| (1: the same contacts);
+* ``dissipated_energy`` [J]: over the cycle, from the stored states alone: each leg
+  dissipates the mechanical energy (elastic + m g y + kinetic) at its start, plus the
+  work of the change of g, minus the energy at its end (:func:`_leg`). A step changes g
+  at fixed positions (work sum m y dg); the pile then overshoots and its dashpots take
+  the elastic energy of the increment even where it is reversible, so a reversible step
+  cycle dissipates |dg sum m u_y|. A quasi-static ramp's work is dg sum m (y_start +
+  y_end) / 2, and its reversible cycle dissipates nothing. ``dissipated_energy_over_
+  elastic`` = D / |dg sum m u_y|; its excess over ``dissipation_baseline`` (1 for steps,
+  0 for ramps) is the irreversible part. ``dissipated_energy_incremental`` is the path's
+  frictional dissipation (it has no dashpots), with its ratio.
 
 The rest state's own ``predictors`` of the onset: ``mobilised_fraction``, the share of
 the force-carrying contacts whose friction is mobilised beyond 0.8 (|ft| >= 0.8 mu fn;
-base contacts with mu_base), and ``weak_fraction``, the share carrying less than 0.1 of
-the mean normal force; an ensemble regresses the onsets on them (:func:`predict`).
+base contacts with mu_base), ``weak_fraction``, the share carrying less than 0.1 of the
+mean normal force, and ``incremental_breakdown``, the unloading at which the incremental
+path meets its first mechanism (NaN where it does not within the factors); an ensemble
+regresses the onsets on them (:func:`predict`).
 
 The ``onset`` is the unloading fraction 1 - f at which ``residual_fraction`` first
 exceeds ``threshold`` (default 0.05), interpolated linearly between the factors; None
-where it never does (or NaN without ``cycle``). The residual of a small cycle is floored by
-the rest criterion's own residual motion, which does not shrink with the load, so at small
-amplitudes the fraction is noise of a few per cent: ``onset_dissipation``, where the
-dissipation ratio's excess over 1 first exceeds ``dissipation_threshold`` (default 0.1),
-is the robust one (docs/unloading.md).
+where it never does (or NaN without ``cycle``); ``onset_dissipation``, where the
+dissipation ratio's excess over its baseline first exceeds ``dissipation_threshold``
+(default 0.1), is the robust one for steps (docs/unloading.md). Each comes with
+``_bracket`` (the factors' unloadings around it) and ``_err`` (its width / sqrt(12)).
 """
 
 from __future__ import annotations
@@ -238,7 +251,8 @@ def _incremental(before: Frame, factors, law, geo, cycle: bool, step: float) -> 
         row = {"secant_modulus_incremental": e_sec,
                "load_strain_incremental": _load_strain(before, du),
                "opened_incremental": ch["opened"], "closed_incremental": ch["closed"],
-               "sliding_incremental": ch["sliding"]}
+               "sliding_incremental": ch["sliding"],
+               "_opened": ch["opened_mask"][:len(before.i)]}   # over before's contacts
         back = r["reloaded"]
         if back is not None:
             m_uy = float(np.sum(before.mass * du[:, 1]))
@@ -257,6 +271,24 @@ def _incremental(before: Frame, factors, law, geo, cycle: bool, step: float) -> 
                "breakdown_reason": None if b is None else b["reason"],
                "step": step, "min_step": paths["min_step"]}
     return rows, summary
+
+
+def _tangents(steps: list[dict]) -> None:
+    """Add to each step the tangent stiffness of the unloading curve between it and the
+    previous factor (the rest state for the first), over the frozen network's, from the
+    mean strain conjugate to the load: ``tangent_ratio_to_frozen_network`` = d(strain of
+    the network) / d(strain of the DEM) (1: elastic; the network is linear), and
+    ``tangent_ratio_incremental`` the same for the incremental path. Each factor's cycle
+    starts from the rest state, so the DEM's curve is the envelope of the unloadings."""
+    prev = {"load_strain": 0.0, "load_strain_incremental": 0.0,
+            "load_strain_frozen_network": 0.0}
+    for st in steps:
+        d_net = st.get("load_strain_frozen_network", math.nan) - prev[
+            "load_strain_frozen_network"]
+        for key, out in (("load_strain", "tangent_ratio_to_frozen_network"),
+                         ("load_strain_incremental", "tangent_ratio_incremental")):
+            st[out] = d_net / (st.get(key, math.nan) - prev[key]) if key in st else math.nan
+        prev = {k: st.get(k, math.nan) for k in prev}
 
 
 #: load step of the incremental prediction (fraction of g): the breakdown moves by < 1 %
@@ -310,7 +342,14 @@ def measure(run_path, runs: list, options: Options = Options(), threshold: float
                 "load_strain": _load_strain(before, u_el), "opened": ch["opened"],
                 "closed": ch["closed"], "sliding": ch["sliding_after"],
                 "contacts_before": ch["contacts_before"]} | _where(before, after, law, geo)
-        row |= inc_rows.get(f, {})
+        inc_row = dict(inc_rows.get(f, {}))
+        if "_opened" in inc_row:
+            ka = _keys(after)
+            dem = np.array([k not in ka for k in _keys(before)], bool)
+            both, either = np.sum(dem & inc_row["_opened"]), np.sum(dem | inc_row["_opened"])
+            inc_row["opened_agreement_incremental"] = float(both / either) if either else 1.0
+        inc_row.pop("_opened", None)
+        row |= inc_row
         if reload_path is not None:
             re = load_run(reload_path)
             row["reload_status"] = re.status
@@ -333,6 +372,7 @@ def measure(run_path, runs: list, options: Options = Options(), threshold: float
                         "dissipated_energy": dissipated,
                         "dissipated_energy_over_elastic": dissipated / abs(dg * m_uy)}
         steps.append(row)
+    _tangents(steps)
     # the reversible part of a cycle's dissipation: a step cycle's dashpots take the
     # elastic energy of both increments (ratio 1); a quasi-static ramp's nothing (0)
     baseline = 0.0 if ramp else 1.0
@@ -399,10 +439,12 @@ STEP_KEYS = ("secant_modulus", "secant_modulus_frozen_network", "secant_modulus_
              "secant_modulus_incremental", "ratio_secant_to_frozen_network",
              "ratio_secant_incremental_to_dem", "load_strain", "load_strain_frozen_network",
              "load_strain_incremental", "ratio_load_strain_incremental_to_dem",
+             "tangent_ratio_to_frozen_network", "tangent_ratio_incremental",
              "residual_load_strain", "residual_fraction", "residual_fraction_incremental",
              "residual_median_fraction", "dissipated_energy_over_elastic",
              "dissipated_energy_over_elastic_incremental", "opened", "opened_incremental",
-             "closed", "closed_incremental", "sliding", "sliding_incremental",
+             "opened_agreement_incremental", "closed", "closed_incremental", "sliding",
+             "sliding_incremental",
              "opened_height", "opened_force", "opened_mobilised", "sliding_mobilised")
 #: the paired ratios :func:`summarise` forms pile by pile: {key: (numerator, denominator)}
 RATIOS = {"ratio_secant_to_frozen_network": ("secant_modulus",
