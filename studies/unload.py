@@ -10,9 +10,9 @@ incremental quasi-static path against the DEM, and the onset predicted from the 
     quasi-static path of each rest state (:func:`diskpile.unload.run_ensemble`, into
     ``seed_<s>/unload/`` and ``seed_<s>/unload_ramp/``; finished runs are reused).
 (b) ``--large`` (the 64 piles of ``make study-convergence``'s first width, where they
-    exist): the step cycles, and the onset of dissipation regressed on each rest-state
-    predictor (:func:`diskpile.unload.predict`), the incremental path's breakdown among
-    them.
+    exist): the step cycles (the incremental path followed down only), and the onset of
+    dissipation regressed on each rest-state predictor (:func:`diskpile.unload.predict`),
+    the incremental path's breakdown among them.
 
 Writes ``OUT/unload_study.json`` (OUT: the ensemble folder's parent) and the figures
 ``DOCS/figures/unload_25.png`` (steps), ``unload_ramp_25.png`` (ramps),
@@ -142,7 +142,7 @@ def main(argv=None) -> int:
     lseeds = complete_seeds(large) if large.exists() else []
     if lseeds:
         t = time.time()
-        s = unload.run_ensemble(large, lseeds, args.jobs)
+        s = unload.run_ensemble(large, lseeds, args.jobs, incremental_reload=False)
         piles = with_breakdown(s["piles"])
         out["large_step"] = {
             "piles": len(lseeds), "seconds": time.time() - t,

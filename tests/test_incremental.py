@@ -5,8 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from pathlib import Path
+
 from diskpile import analysis
+from diskpile.frame import Frame
+from diskpile.law import ContactLaw
 from diskpile.theory import frozen, incremental
+
+DATA = Path(__file__).parent / "data"
 
 
 @pytest.fixture(scope="module")
@@ -57,37 +63,54 @@ def test_an_unloading_without_events_is_reversible(rest):
 
 
 def test_the_path_converges_with_the_step_and_keeps_the_contact_law(rest):
-    """30 % (one contact opens, six slide): the scheme is first order, the differences of
-    successive step halvings halve (ratio 0.5 +- 0.2; measured 0.500, 0.500); every state
-    keeps |ft| <= mu fn and the out-of-balance force left by the return mapping is of the
-    order of the step (measured 1.14 step x the load's weight change)."""
+    """30 % (one contact opens, six slide): the path is the same for steps of 1 %, 0.5 %
+    and 0.25 % of g within 1e-3 of its displacement (measured 3e-4: the sliding law is
+    solved to a fixed point in each step, so the remaining error is the fixed point's
+    tolerance), every state keeps |ft| <= mu fn, the out-of-balance force left is below
+    1e-3 of the load's change (measured 2e-4), and the frictional dissipation agrees
+    within 2 % (measured 0.8 %)."""
     before, law, path, st = rest
     g0 = before.gravity
     runs = {h: incremental.advance(path, st, 0.7 * g0, law, step=h)
             for h in (0.01, 0.005, 0.0025)}
-    for h, s in runs.items():
+    load = np.linalg.norm(before.mass * g0 * 0.3)
+    for s in runs.values():
         ch = path.changes(s)
         assert ch["opened"] == 1 and ch["sliding"] > 0 and s.dissipated > 0
         assert np.all(np.abs(s.ft) <= path.mu_c * path.fn(s) * (1 + 1e-12))
-        imbalance = np.linalg.norm(path.imbalance(s) - path.r0)
-        assert imbalance < 2 * h * np.linalg.norm(before.mass * g0 * 0.3)
+        assert np.linalg.norm(path.imbalance(s) - path.r0) < 1e-3 * load
     q = [disp(runs[h]) for h in (0.01, 0.005, 0.0025)]
-    d1, d2 = np.linalg.norm(q[0] - q[1]), np.linalg.norm(q[1] - q[2])
-    assert 0.3 < d2 / d1 < 0.7 and d2 < 0.005 * np.linalg.norm(q[2])
+    for a in q[:2]:
+        assert np.linalg.norm(a - q[2]) < 1e-3 * np.linalg.norm(q[2])
+    d = [runs[h].dissipated for h in (0.01, 0.005, 0.0025)]
+    assert max(d) - min(d) < 0.02 * d[2]
 
 
-def test_a_large_unloading_meets_a_mechanism(rest):
-    """50 %: the contacts that open leave a disk without a stable support (~41 %, moving
-    by < 1 % of g between steps 0.0025 and 0.00125: measured 40.6 % and 39.9 %); the path
-    ends there, with the gravity it reached, and cycle_paths stops before the factor."""
-    before, law, path, st = rest
-    g0 = before.gravity
+@pytest.fixture(scope="module")
+def paper_pile():
+    """The rest state of the paper's pile, seed 1 of the 8-pile ensemble (495 disks)."""
+    d = np.load(DATA / "pile_seed1_rest.npz")
+    frame = Frame.from_arrays(*(d[k] for k in ("width", "pos", "radius", "mass", "i", "j",
+                                                  "normal", "fn", "ft", "gravity")))
+    law = ContactLaw(kn=float(d["kn"]), kt=float(d["kt"]), eta_n=0.0, eta_t=0.0,
+                     mu=float(d["mu"]), mu_base=float(d["mu_base"]))
+    return frame, law
+
+
+def test_the_paper_pile_meets_a_mechanism(paper_pile):
+    """The contacts that open leave a disk without a stable support at 12.9 % unloading
+    on seed 1 (the DEM's onset of dissipation there: 12.4 %), the same for steps of 0.25 %
+    and 0.125 % of g (measured 12.91 % both); the path ends there with the gravity it
+    reached, and cycle_paths stops before the factor beyond."""
+    frame, law = paper_pile
+    g0 = frame.gravity
     reached = []
     for h in (0.0025, 0.00125):
+        path, st = incremental.start(frame, law)
         with pytest.raises(incremental.Breakdown, match="mechanism at g =") as e:
-            incremental.advance(path, st, 0.5 * g0, law, step=h)
+            incremental.advance(path, st, 0.8 * g0, law, step=h)
         reached.append(e.value.gravity / g0)
-    assert 0.5 < reached[0] < 0.7 and abs(reached[0] - reached[1]) < 0.01
-    out = incremental.cycle_paths(before, law, [0.9, 0.5], cycle=False)
-    assert [r["factor"] for r in out["rows"]] == [0.9]
+    assert 0.85 < reached[0] < 0.9 and abs(reached[0] - reached[1]) < 0.005
+    out = incremental.cycle_paths(frame, law, [0.95, 0.8], cycle=False)
+    assert [r["factor"] for r in out["rows"]] == [0.95]
     assert out["breakdown"]["unloading"] == pytest.approx(1 - reached[0])

@@ -160,8 +160,9 @@ def test_predict_finds_a_linear_law_and_not_noise():
 
 def test_rest_state_predictors_are_fractions(cycles):
     _, r = cycles
-    for v in r["predictors"].values():
-        assert 0.0 <= v <= 1.0             # the path breaks down within 50 % on this pile
+    p = r["predictors"]
+    assert 0.0 <= p["mobilised_fraction"] <= 1.0 and 0.0 <= p["weak_fraction"] <= 1.0
+    assert p["incremental_breakdown"] != p["incremental_breakdown"]   # NaN: none to 50 %
 
 
 def test_the_pile_report_has_the_unloading_section(reference, tmp_path):

@@ -113,11 +113,12 @@ def check_factors(factors) -> tuple[float, ...]:
 def sweep(run_path, out, factors, *, cycle: bool = True, options: Options = Options(),
           threshold: float = 0.05, dissipation_threshold: float = 0.1,
           mode: str | None = None, ramp_time: float | None = None,
-          quiet: bool = False) -> dict:
+          incremental_reload: bool = True, quiet: bool = False) -> dict:
     """Run (or reuse) the cycles of ``factors`` from the "before" state of ``run_path``
     into ``out`` and write ``out/unload.json`` (:func:`measure`) and the figure
     ``out/unload.png`` (:func:`figure`); returns its contents. ``mode`` ("step" or
-    "ramp") and ``ramp_time`` [s] override the run's ``[perturb]`` (None: the run's)."""
+    "ramp") and ``ramp_time`` [s] override the run's ``[perturb]`` (None: the run's);
+    ``incremental_reload`` as :func:`measure`."""
     from .protocol import case_start, run_case
 
     fs = check_factors(factors)
@@ -143,7 +144,8 @@ def sweep(run_path, out, factors, *, cycle: bool = True, options: Options = Opti
             reloaded = run_case(gravity_change(f * g, 1.0 / f), folder / "reload", st.state,
                                 carry | {"unloaded": (st.state, st.attrs)}, quiet)
         runs.append((f, unloaded.path, None if reloaded is None else reloaded.path))
-    result = measure(run_path, runs, options, threshold, dissipation_threshold)
+    result = measure(run_path, runs, options, threshold, dissipation_threshold,
+                     incremental_reload=incremental_reload)
     Path(out).mkdir(parents=True, exist_ok=True)
     atomic_write_text(Path(out) / FILE, json.dumps(result, indent=2) + "\n")
     figure(result, Path(out))
@@ -297,14 +299,16 @@ INCREMENTAL_STEP = 0.0025
 
 
 def measure(run_path, runs: list, options: Options = Options(), threshold: float = 0.05,
-            dissipation_threshold: float = 0.1, incremental_step: float = INCREMENTAL_STEP
-            ) -> dict:
+            dissipation_threshold: float = 0.1, incremental_step: float = INCREMENTAL_STEP,
+            incremental_reload: bool = True) -> dict:
     """The sweep's numbers from its runs ([(factor, unload run file, reload run file or
     None)], :func:`sweep`); the contents of ``unload.json``: ``steps`` (one dict per
     factor, the keys of the module docstring), ``onset`` and ``threshold``,
     ``onset_dissipation`` and ``dissipation_threshold`` (each with ``_err`` and
     ``_bracket``), ``incremental`` (the quasi-static path's breakdown), ``predictors``,
-    ``mode``, ``gravity``, ``units`` and ``sources``."""
+    ``mode``, ``gravity``, ``units`` and ``sources``. Without ``incremental_reload`` the
+    incremental path is followed down only (no ``_incremental`` residual or dissipation:
+    about half the cost, for studies of its breakdown)."""
     cfg, before, _ = analysis.frames(run_path)
     law = cfg.contact_law()
     geo = analysis.geometry(before, cfg, options)
@@ -313,7 +317,8 @@ def measure(run_path, runs: list, options: Options = Options(), threshold: float
     mode = modes.pop() if len(modes) == 1 else "mixed"
     ramp = mode == "ramp"
     inc_rows, inc = _incremental(before, [f for f, _, _ in runs], law, geo,
-                                 any(r is not None for _, _, r in runs), incremental_step)
+                                 incremental_reload and any(r is not None for _, _, r in runs),
+                                 incremental_step)
     steps = []
     for f, unload_path, reload_path in runs:
         un = load_run(unload_path)
@@ -523,9 +528,10 @@ def predict(piles: list[dict], key: str = "onset_dissipation") -> dict:
     return out
 
 
-def _seed_sweep(run_path: Path, out: Path, factors, options: Options, mode, ramp_time) -> dict:
+def _seed_sweep(run_path: Path, out: Path, factors, options: Options, mode, ramp_time,
+                reload: bool) -> dict:
     return sweep(run_path, out, factors, options=options, mode=mode, ramp_time=ramp_time,
-                 quiet=True)
+                 incremental_reload=reload, quiet=True)
 
 
 def folder_name(mode: str | None) -> str:
@@ -536,18 +542,19 @@ def folder_name(mode: str | None) -> str:
 
 def run_ensemble(out, seeds, jobs: int = 1, options: Options = Options(),
                  factors=DEFAULT_FACTORS, progress=None, mode: str | None = None,
-                 ramp_time: float | None = None) -> dict:
+                 ramp_time: float | None = None, incremental_reload: bool = True) -> dict:
     """The cycles of every pile of an ensemble folder (``out/seed_<s>/run.h5``) into
     ``out/seed_<s>/<name>/`` (:func:`folder_name` of ``mode``), and their
     :func:`summarise` into ``out/<name>.json`` (with ``prediction``: :func:`predict`, and
     ``piles``: {seed: sweep}) and the figures ``out/<name>.png`` and
-    ``out/<name>_contacts.png`` (the first pile's map)."""
+    ``out/<name>_contacts.png`` (the first pile's map); ``incremental_reload`` as
+    :func:`measure`."""
     from .ensemble import map_seeds, plain, seed_folder
 
     fs = check_factors(factors)
     name = folder_name(mode)
     tasks = {s: (seed_folder(out, s) / "run.h5", seed_folder(out, s) / name, fs, options,
-                 mode, ramp_time) for s in seeds}
+                 mode, ramp_time, incremental_reload) for s in seeds}
     piles = plain(map_seeds(_seed_sweep, tasks, jobs,
                             None if progress is None else lambda s, _: progress(s)))
     summary = summarise(list(piles.values())) | {

@@ -18,7 +18,12 @@ of computational plasticity; Simo & Hughes, Computational Inelasticity, 1998, ch
 1. the contacts at their cap after the previous step are *sliding* (kt -> 0, ft held);
    the others stick (kn, kt); :func:`diskpile.theory.frozen.solve_unilateral` solves the
    step, opening the contacts that would go into tension and freeing those that would
-   pass their cap within it (``extra`` carries the out-of-balance force left by step 3);
+   pass their cap within it (``extra`` carries the out-of-balance force left by step 4);
+   a sliding contact whose elastic trial (below) no longer passes its cap in its sliding
+   direction has stopped or reversed: it sticks (kt back) and the step is solved again,
+   until no sliding contact stops (at most ``MAX_STICK_ITERATIONS`` solves); a contact
+   freed within the step whose trial ends beyond the opposite cap (its sliding would
+   flip in one step) makes the step too long: it is halved;
 2. every pair's overlap moves by -Delta.n of the step; a gap that closes (delta > 0)
    makes a new contact with fn = kn delta and ft = 0; an opened contact keeps its gap;
 3. the tangential force is returned to the Coulomb cone from the elastic trial of the
@@ -188,6 +193,12 @@ def start(before: Frame, law, max_gap: float | None = None) -> tuple[Path, PathS
     return dataclasses.replace(path, r0=path.imbalance(st)), st
 
 
+#: the most re-solves of one step for sliding contacts that stick again
+MAX_STICK_ITERATIONS = 50
+#: the sliding forces have settled when they change by less than this share of the largest cap
+SETTLE = 1e-4
+
+
 def _step(path: Path, st: PathState, dg: float, law, max_residual: float) -> PathState:
     """One load step dg [m/s^2] from ``st`` (module docstring, steps 1-4)."""
     fn = path.fn(st)
@@ -195,18 +206,39 @@ def _step(path: Path, st: PathState, dg: float, law, max_residual: float) -> Pat
     sliding = on & (np.abs(st.ft) >= (1.0 - 1e-9) * path.mu_c * fn)
     fr = dataclasses.replace(path.frame, fn=fn, ft=np.where(on, st.ft, 0.0),
                              gravity=st.gravity)
-    res = solve_unilateral(fr, dg, law, sliding="keep", free=sliding,
-                           extra=path.imbalance(st) - path.r0, max_residual=max_residual)
-    dq = res.dq
-    delta = st.delta - path.bn @ dq
-    trial = st.ft + path.kt * (path.bt @ dq)
+    extra = path.imbalance(st) - path.r0
+    solves = 0
+    dft_slide = np.zeros(len(fn))
+    for _ in range(MAX_STICK_ITERATIONS):
+        res = solve_unilateral(fr, dg, law, sliding="keep", free=sliding,
+                               extra=extra - path.bt.T @ dft_slide, max_residual=max_residual)
+        solves += res.iterations
+        dq = res.dq
+        delta = st.delta - path.bn @ dq
+        trial = st.ft + path.kt * (path.bt @ dq)
+        cap = path.mu_c * path.kn * np.maximum(delta, 0.0)
+        sign = np.where(st.ft != 0, np.sign(st.ft), np.sign(trial))
+        # a sliding contact whose elastic trial does not pass its new cap in its sliding
+        # direction has stopped (or reversed): it sticks, and the step is solved again
+        stuck = sliding & (delta > 0) & (sign * trial < cap)
+        # the others slide with ft = sign mu fn at the step's end: the change of their
+        # force is a load on the next solve (a fixed point of the sliding law's coupling)
+        free = (sliding | res.freed) & (delta > 0) & ~stuck
+        new = np.where(free, sign * cap - st.ft, 0.0)
+        settled = np.max(np.abs(new - dft_slide), initial=0.0) <= SETTLE * np.max(cap)
+        if not stuck.any() and settled:
+            break
+        sliding = sliding & ~stuck
+        dft_slide = new
+    else:
+        raise FrozenError("incremental path: the sliding contacts did not settle within "
+                          f"{MAX_STICK_ITERATIONS} solves")
     on1 = delta > 0
-    cap = path.mu_c * path.kn * np.maximum(delta, 0.0)
-    ft = np.where(on1 & on, np.clip(trial, -cap, cap), 0.0)   # a new contact starts at 0
-    slip = np.where(on1 & on, np.abs(trial - ft), 0.0)
+    ft = np.where(on1 & on, np.where(free, sign * cap, np.clip(trial, -cap, cap)), 0.0)
+    slip = np.where(on1 & on, np.abs(trial - ft), 0.0)   # a new contact starts at ft = 0
     return PathState(gravity=st.gravity + dg, q=st.q + dq, delta=delta, ft=ft,
                      dissipated=st.dissipated + float(np.sum(np.abs(ft) * slip) / path.kt),
-                     steps=st.steps + 1, solves=st.solves + res.iterations,
+                     steps=st.steps + 1, solves=st.solves + solves,
                      lost_load=max(st.lost_load, res.lost_load))
 
 
