@@ -10,11 +10,13 @@ incremental quasi-static path against the DEM, and the onset predicted from the 
     quasi-static path of each rest state (:func:`diskpile.unload.run_ensemble`, into
     ``seed_<s>/unload/`` and ``seed_<s>/unload_ramp/``; finished runs are reused).
 (b) ``--large`` (the 64 piles of ``make study-convergence``'s first width, where they
-    exist): the step cycles (the incremental path followed down only), and the onset of
-    dissipation regressed on each rest-state predictor (:func:`diskpile.unload.predict`),
-    the incremental path's breakdown among them.
+    exist): the step cycles (each pile's ``unload/unload.json`` reused where it belongs to
+    its run file) and the incremental path's breakdown (followed down to 50 %, no
+    reloads), and the onset of dissipation regressed on each rest-state predictor
+    (:func:`diskpile.unload.predict`), the breakdown among them.
 
-Writes ``OUT/unload_study.json`` (OUT: the ensemble folder's parent) and the figures
+Writes ``OUT/unload_study.json`` (OUT: the ensemble folder's parent; ``--parts`` updates
+the parts it runs) and the figures
 ``DOCS/figures/unload_25.png`` (steps), ``unload_ramp_25.png`` (ramps),
 ``unload_contacts_25.png`` (the first pile's map at 10 %) and
 ``unload_onset_prediction.png`` (onset against breakdown, the large ensemble), each
@@ -59,6 +61,48 @@ def paired(piles: dict, a: str, b: str) -> dict:
 def with_breakdown(piles: dict) -> dict:
     """Each pile's sweep with its path's breakdown as a top-level key."""
     return {s: p | {"breakdown": p["incremental"]["breakdown"]} for s, p in piles.items()}
+
+
+def _breakdown(run_path: Path) -> float | None:
+    """The unloading at which the incremental path of the run's rest state meets its
+    first mechanism (None: not down to 50 %)."""
+    from diskpile import analysis
+    from diskpile.theory import incremental
+
+    cfg, before, _ = analysis.frames(run_path)
+    law = cfg.contact_law()
+    path, st = incremental.start(before, law)
+    try:
+        incremental.advance(path, st, 0.5 * before.gravity, law,
+                            step=unload.INCREMENTAL_STEP)
+    except incremental.Breakdown as e:
+        return 1.0 - e.gravity / before.gravity
+    return None
+
+
+def large_piles(folder: Path, seeds: list[int], jobs: int) -> dict:
+    """Each pile's step sweep at the default factors (its ``unload/unload.json`` where it
+    belongs to this run file, by its SHA-256; else :func:`diskpile.unload.sweep`) with the
+    incremental path's breakdown, computed here down to 50 % without the reloads."""
+    from diskpile.ensemble import map_seeds, seed_folder
+    from diskpile.io import file_sha256
+
+    piles = {}
+    for s in seeds:
+        run, done = seed_folder(folder, s) / "run.h5", seed_folder(folder, s) / "unload"
+        cached = done / unload.FILE
+        sweep = json.loads(cached.read_text()) if cached.exists() else None
+        if sweep is None or sweep["sources"]["run"] != file_sha256(run) or [
+                st["factor"] for st in sweep["steps"]] != list(unload.DEFAULT_FACTORS):
+            sweep = unload.sweep(run, done, unload.DEFAULT_FACTORS, quiet=True)
+        piles[s] = sweep
+    broke = map_seeds(_breakdown, {s: (seed_folder(folder, s) / "run.h5",) for s in seeds},
+                      jobs)
+    for s, b in broke.items():
+        piles[s] = piles[s] | {"breakdown": b, "predictors": piles[s]["predictors"]
+                               | {"incremental_breakdown": math.nan if b is None else b},
+                               "incremental": {"breakdown": b}}
+    return piles
 
 
 def table(summary: dict) -> str:
@@ -117,11 +161,16 @@ def main(argv=None) -> int:
     ap.add_argument("--large", default=str(ROOT / "results" / "convergence" / "width_25"))
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--docs", default=str(ROOT / "docs"))
+    ap.add_argument("--parts", default="ensemble,large",
+                    help="which parts to run: ensemble, large or both (comma-separated)")
     args = ap.parse_args(argv)
+    parts = set(args.parts.split(","))
     ens, large, figs = Path(args.ensemble), Path(args.large), Path(args.docs) / "figures"
-    out = {"date": time.strftime("%Y-%m-%d")}
-    seeds = complete_seeds(ens)
-    for mode in ("step", "ramp"):
+    study = ens.parent / "unload_study.json"
+    out = json.loads(study.read_text()) if study.exists() else {}
+    out["date"] = time.strftime("%Y-%m-%d")
+    seeds = complete_seeds(ens) if "ensemble" in parts else []
+    for mode in ("step", "ramp") if seeds else ():
         t = time.time()
         s = unload.run_ensemble(ens, seeds, args.jobs, mode=mode)
         name = unload.folder_name(mode)
@@ -136,30 +185,24 @@ def main(argv=None) -> int:
             atomic_write_bytes(figs / f"{name}_25.{ext}", (ens / f"{name}.{ext}").read_bytes())
         print(f"## {len(seeds)} piles, {mode}s ({time.time() - t:.0f} s)\n\n{table(s)}\n")
         print(json.dumps(out[f"ensemble_{mode}"], indent=1))
-    for ext in ("png", "pdf"):
+    for ext in ("png", "pdf") if seeds else ():
         atomic_write_bytes(figs / f"unload_contacts_25.{ext}",
                            (ens / f"unload_contacts.{ext}").read_bytes())
-    lseeds = complete_seeds(large) if large.exists() else []
+    lseeds = complete_seeds(large) if large.exists() and "large" in parts else []
     if lseeds:
         t = time.time()
-        s = unload.run_ensemble(large, lseeds, args.jobs, incremental_reload=False)
-        piles = with_breakdown(s["piles"])
+        piles = large_piles(large, lseeds, args.jobs)
+        vals = list(piles.values())
         out["large_step"] = {
             "piles": len(lseeds), "seconds": time.time() - t,
-            "onset_dissipation": s["onset_dissipation"],
-            "incremental_breakdown": s["incremental_breakdown"],
+            "onset_dissipation": unload.summarise(vals)["onset_dissipation"],
+            "incremental_breakdown": unload.summarise(vals)["incremental_breakdown"],
             "onset_minus_breakdown": paired(piles, "onset_dissipation", "breakdown"),
-            "prediction": s["prediction"],
-            "steps": [{k: st[k] for k in ("unloading", "ratio_secant_to_frozen_network",
-                                          "ratio_secant_incremental_to_dem",
-                                          "ratio_load_strain_incremental_to_dem",
-                                          "dissipated_energy_over_elastic")}
-                      for st in s["steps"]]}
+            "prediction": unload.predict(vals)}
         scatter(piles, figs / "unload_onset_prediction.png")
-        print(f"## {len(lseeds)} piles, steps ({time.time() - t:.0f} s)\n\n{table(s)}\n")
-        print(json.dumps({k: v for k, v in out["large_step"].items() if k != "steps"},
-                         indent=1))
-    atomic_write_text(ens.parent / "unload_study.json", json.dumps(out, indent=2) + "\n")
+        print(f"## {len(lseeds)} piles, steps ({time.time() - t:.0f} s)")
+        print(json.dumps(out["large_step"], indent=1))
+    atomic_write_text(study, json.dumps(out, indent=2) + "\n")
     return 0
 
 

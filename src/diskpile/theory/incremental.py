@@ -15,32 +15,30 @@ carries force iff delta > 0, fn = kn delta.
 One load step dg (an *elastic predictor, plastic corrector* scheme, the return mapping
 of computational plasticity; Simo & Hughes, Computational Inelasticity, 1998, ch. 1-3):
 
-1. the contacts at their cap after the previous step are *sliding* (kt -> 0, ft held);
-   the others stick (kn, kt); :func:`diskpile.theory.frozen.solve_unilateral` solves the
-   step, opening the contacts that would go into tension and freeing those that would
-   pass their cap within it (``extra`` carries the out-of-balance force left by step 4);
-   a sliding contact whose elastic trial (below) no longer passes its cap in its sliding
-   direction has stopped or reversed: it sticks (kt back) and the step is solved again,
-   until no sliding contact stops (at most ``MAX_STICK_ITERATIONS`` solves); a contact
-   freed within the step whose trial ends beyond the opposite cap (its sliding would
-   flip in one step) makes the step too long: it is halved;
-2. every pair's overlap moves by -Delta.n of the step; a gap that closes (delta > 0)
+1. the contacts at their cap after the previous step are *sliding* (kt -> 0), the others
+   stick (kn, kt); :func:`diskpile.theory.frozen.solve_unilateral` solves the step,
+   opening the contacts that would go into tension and freeing those that would pass
+   their cap within it (``extra`` carries the out-of-balance force left by step 4);
+2. the sliding law is solved to a fixed point within the step: every sliding or freed
+   contact ends the step at ft = s mu fn (s its sliding direction, fn its force at the
+   step's end), and the change of its force is a load on the step, solved again until
+   those forces change by less than ``SETTLE`` of the largest cap (the exact law couples
+   dft to dfn, a non-symmetric stiffness; as a load it keeps every solve symmetric). A
+   sliding contact whose elastic trial ft + kt Delta.t no longer passes its cap in its
+   sliding direction has stopped or reversed: it sticks (kt back). At most
+   ``MAX_STICK_ITERATIONS`` solves, else the step is halved;
+3. every pair's overlap moves by -Delta.n of the step; a gap that closes (delta > 0)
    makes a new contact with fn = kn delta and ft = 0; an opened contact keeps its gap;
-3. the tangential force is returned to the Coulomb cone from the elastic trial of the
-   step, ft_trial = ft + kt Delta.t: ft = clip(ft_trial, -mu fn, mu fn). A sliding
-   contact whose trial falls inside the cone sticks again (its motion reversed); the
-   dissipation of the step is |ft| |ft_trial - ft| / kt summed over the contacts that
-   slid;
-4. the forces of steps 2-3 differ from those the linear solve assumed: the difference
-   (the out-of-balance generalised force, against the rest state's own, which is the
-   rest criterion's and left alone) is added to the next step's load, so that the
-   scheme's error does not accumulate (equilibrium is restored to first order each step).
+   a sticking contact keeps its trial ft (within the cone by step 1); the dissipation of
+   the step is |ft| |ft_trial - ft| / kt summed over the contacts that slid;
+4. what the forces of step 3 leave out of balance (against the rest state's own, the rest
+   criterion's, left alone) is added to the next step's load, so that errors do not
+   accumulate.
 
-The scheme converges as ``step`` -> 0 to the exact piecewise-linear path of the
-spring-and-slider network (tests: the step-halving limit; with no event, the frozen
-network's linear response exactly). Where a step meets a mechanism (a disk or cluster
-left without a stable support by the contacts that opened: the pile would rearrange
-dynamically, which no quasi-static path follows), the step is halved down to
+Tests: with no event the path is the frozen network's linear response; it is the same for
+steps of 1 % to 0.25 % of g within 1e-3. Where a step meets a mechanism (a disk or cluster
+left without a stable support by the contacts that opened or slide: the pile would
+rearrange dynamically, which no quasi-static path follows), the step is halved down to
 ``min_step``; the path then ends there (``breakdown``, the load factor reached, and the
 reason). Disks left without any force-carrying contact are fixed and their load counted
 as ``lost_load`` (as in the frozen network).
