@@ -368,8 +368,9 @@ ENSEMBLE = {
     "excluded": "{seed: why} of the piles left out of the statistics (plastic response)",
     "status": "{seed: run status}",
     "config": "the resolved configuration (seed aside)",
-    "unload": "with reproduce --unload: {piles, file: the ensemble's unload.json, "
-              "onset_dissipation: {mean, std, sem, n, never}} (docs/unloading.md)",
+    "unload": "with reproduce --unload [step|ramp]: {piles, file: the ensemble's "
+              "unload.json (unload_ramp.json), mode, onset_dissipation and "
+              "incremental_breakdown: {mean, std, sem, n, never}} (docs/unloading.md)",
     "elastic": "with reproduce --elastic: {tensor_piles, point_load_piles: the piles of the "
                "statistics, files: the ensemble's elastic.json and point_load.json "
                "(docs/anisotropy.md)}",
