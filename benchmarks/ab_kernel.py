@@ -9,7 +9,7 @@ Run it alternately against the tree under test and another one, in one session::
 
 Each call takes the "before" state of RUN.h5 (default ``results/paper/run.h5``, from
 ``make reproduce``), warms up 2,000 steps (numba's cache compiles there), then times three
-calls of ``Engine.step(20000)`` at dt = 3.16e-7 s and prints the best, in particle-steps
+calls of ``Engine.advance(20000)`` at dt = 3.16e-7 s and prints the best, in particle-steps
 per second, with the tree it ran.
 """
 
@@ -20,8 +20,8 @@ import time
 
 import diskpile
 from diskpile import config
-from diskpile.engine import Engine
-from diskpile.io import load_run
+from diskpile.native import Engine
+from diskpile.runfile import load_run
 
 
 def main() -> None:
@@ -33,11 +33,11 @@ def main() -> None:
     st = run.stages["before"].state
     eng = Engine(st, config.loads(run.config).contact_law(), dt=3.16e-7, gravity=10.0,
                  threads=1)
-    eng.step(2000)
+    eng.advance(2000)
     times = []
     for _ in range(3):
         t = time.perf_counter()
-        eng.step(args.steps)
+        eng.advance(args.steps)
         times.append(time.perf_counter() - t)
     tree = diskpile.__file__.rsplit("/src/", 1)[0]
     print(f"{tree}: {st.n * args.steps / min(times) / 1e6:.2f} M particle-steps/s")

@@ -6,8 +6,8 @@ Run from the repository root::
     .venv/bin/python benchmarks/ablate.py --write BENCHMARKS.md
 
 Each variant is a copy of ``src/`` in a temporary folder with textual edits of
-``kernel.py`` (an edit that no longer matches the kernel stops the script). The variants
-run in separate processes, alternating round by round, on ``engine.py``'s cached
+``native/loop.py`` (an edit that no longer matches the step loop stops the script). The
+variants run in separate processes, alternating round by round, on ``engine.py``'s cached
 495-disk pile at rest (1 thread, dt = 3.16e-7 s); the table has the medians of the rounds
 and, from their differences, what each part of a step costs. Removing the pair loop
 leaves the pile without contact forces, so those variants fall freely during the short
@@ -39,7 +39,7 @@ SUMS = [("for k in range(trow[i], trow[i + 1]):", "for k in range(trow[i], trow[
 DRIFT = "if not close:  # and the drift"
 NO_PAIRS = (PAIRS, PAIRS.replace("(t + 1)", "t"))
 NO_DRIFT = (DRIFT, DRIFT.replace("not close", "False"))
-#: name -> edits (old, new) of kernel.py; "full" is the engine as it is
+#: name -> edits (old, new) of native/loop.py; "full" is the engine as it is
 VARIANTS = {
     "full": [],
     "no pair loop": [NO_PAIRS],
@@ -51,29 +51,29 @@ CHILD = """
 import json, statistics, sys, time
 sys.path[:0] = [{src!r}, {bench!r}]
 import engine as B
-from diskpile.engine import Engine
+from diskpile.native import Engine
 from diskpile.law import ContactLaw
 st = B.pile(495, lambda *a: None)
 eng = Engine(st, ContactLaw(), dt=B.DT, gravity=B.G, threads=1)
-eng.step(2000)
+eng.advance(2000)
 ts = []
 for _ in range({reps}):
     t0 = time.perf_counter()
-    eng.step({steps})
+    eng.advance({steps})
     ts.append((time.perf_counter() - t0) / {steps})
 print(json.dumps({{"us": 1e6 * statistics.median(ts), "pairs": len(eng.state().neighbors.pairs)}}))
 """
 
 
 def make_variant(folder: Path, edits) -> Path:
-    """A copy of src/ under ``folder`` with ``edits`` applied to kernel.py."""
+    """A copy of src/ under ``folder`` with ``edits`` applied to native/loop.py."""
     src = folder / "src"
     shutil.copytree(ROOT / "src", src, ignore=shutil.ignore_patterns("__pycache__"))
-    kernel = src / "diskpile" / "kernel.py"
+    kernel = src / "diskpile" / "native" / "loop.py"
     text = kernel.read_text()
     for old, new in edits:
         if text.count(old) != 1:
-            raise SystemExit(f"ablate.py: an edit no longer matches kernel.py:\n{old}")
+            raise SystemExit(f"ablate.py: an edit no longer matches native/loop.py:\n{old}")
         text = text.replace(old, new)
     kernel.write_text(text)
     return src

@@ -22,7 +22,7 @@ from engine import write_section
 
 from diskpile import config
 from diskpile.analysis import analyse
-from diskpile.io import load_run
+from diskpile.runfile import load_run
 from diskpile.protocol import Experiment
 from diskpile.results import MEASURED, field
 
@@ -38,7 +38,7 @@ def run(seed: int, dt: float) -> dict:
     cfg = dataclasses.replace(cfg, seed=seed,
                               integration=dataclasses.replace(cfg.integration, dt=dt))
     with tempfile.TemporaryDirectory() as tmp:
-        return analyse(Experiment(cfg, tmp, quiet=True).run().run)[0]
+        return analyse(Experiment(cfg, tmp, quiet=True).run())[0]
 
 
 def main(argv=None):

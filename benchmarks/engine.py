@@ -31,7 +31,8 @@ import numba
 import numpy as np
 
 from diskpile.box import Box
-from diskpile.engine import Engine, diagnostics
+from diskpile.diagnostics import diagnostics
+from diskpile.native import Engine
 from diskpile.law import ContactLaw
 from diskpile.state import ContactForces, Neighbors, State, disks
 
@@ -73,7 +74,7 @@ def settle(st: State, threads: int, log) -> State:
     5,000 steps (a quench), and the pile is then left alone for 20,000 steps."""
     law = ContactLaw()
     eng = Engine(st, law, dt=SETTLE_DT, gravity=G, threads=threads)
-    eng.step(60_000)
+    eng.advance(60_000)
     for k in range(60):
         s = eng.state()
         d = diagnostics(s, law, G)
@@ -84,8 +85,8 @@ def settle(st: State, threads: int, log) -> State:
             break
         s = s.replace(vel=np.zeros_like(s.vel), omega=np.zeros_like(s.omega))
         eng = Engine(s, law, dt=SETTLE_DT, gravity=G, threads=threads)
-        eng.step(5_000)
-    eng.step(20_000)
+        eng.advance(5_000)
+    eng.advance(20_000)
     return eng.state()
 
 
@@ -138,12 +139,12 @@ def pile(n: int, log) -> State:
 
 # -- timing -------------------------------------------------------------------------------
 def time_steps(st: State, threads: int, steps: int) -> float:
-    """Particle-steps per second of ``Engine.step(steps)`` (engine built and warmed up
+    """Particle-steps per second of ``Engine.advance(steps)`` (engine built and warmed up
     outside the timed region)."""
     eng = Engine(st, ContactLaw(), dt=DT, gravity=G, threads=threads)
-    eng.step(50)
+    eng.advance(50)
     t0 = time.perf_counter()
-    eng.step(steps)
+    eng.advance(steps)
     return st.n * steps / (time.perf_counter() - t0)
 
 
@@ -159,7 +160,7 @@ def bench(st: State, threads_list, steps: int, reps: int):
 def pile_facts(st: State) -> dict:
     d = diagnostics(st, ContactLaw(), G)
     eng = Engine(st, ContactLaw(), DT)
-    eng.step(1)          # the list the timed steps use (its skin sized to the pile at rest)
+    eng.advance(1)          # the list the timed steps use (its skin sized to the pile at rest)
     return {"disks": st.n, "contacts": d.contacts, "base": d.base_contacts,
             "pairs": len(eng.state().neighbors.pairs), "skin": eng.skin,
             "width": st.box.width, "max_speed": d.max_speed, "unbalanced": d.unbalanced}

@@ -22,7 +22,7 @@ import numpy as np
 
 from diskpile.analysis import Options, analyse
 from diskpile.box import Box
-from diskpile.io import Run, load_run
+from diskpile.runfile import Run, load_run
 from diskpile.state import ContactForces, Neighbors, State
 
 

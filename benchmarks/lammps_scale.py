@@ -35,7 +35,7 @@ from pathlib import Path
 
 from diskpile import config
 from diskpile.analysis import Options, analyse
-from diskpile.io import atomic_write_text
+from diskpile.runfile import atomic_write_text
 from diskpile.lammps import LammpsExperiment
 
 HERE = Path(__file__).resolve().parent
@@ -85,7 +85,7 @@ def main(argv=None):
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out / "config.toml", config.dumps(cfg))
     t0 = time.perf_counter()
-    run = LammpsExperiment(cfg, args.out, np_=args.np, command=args.lammps_command).run().run
+    run = LammpsExperiment(cfg, args.out, np_=args.np, command=args.lammps_command).run()
     wall = time.perf_counter() - t0
     res = run.progress["results"]
     rest = ("relax", "relax_after")

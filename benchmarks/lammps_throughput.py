@@ -20,7 +20,7 @@ import time
 from lammps_analysis import tile
 
 from diskpile import config
-from diskpile.io import load_run
+from diskpile.runfile import load_run
 from diskpile.lammps import LammpsExperiment
 
 
@@ -44,7 +44,7 @@ def main(argv=None):
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
             out = LammpsExperiment(cfg, tmp, ("relax",), start=start, np_=np_,
-                                   quiet=True).run().run
+                                   quiet=True).run()
             wall = time.perf_counter() - t0
             r = out.progress["results"]["relax"]
             rate = r["steps"] / r["wall_time"]

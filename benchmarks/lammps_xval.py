@@ -21,7 +21,7 @@ from pathlib import Path
 
 from diskpile import config
 from diskpile.analysis import Options
-from diskpile.io import atomic_write_text
+from diskpile.runfile import atomic_write_text
 from diskpile.lammps.xval import compare, run_both
 from diskpile.protocol import Experiment
 
@@ -39,7 +39,7 @@ def main(argv=None):
     cfg = config.load(args.config)
     cfg = dataclasses.replace(cfg, integration=dataclasses.replace(cfg.integration,
                                                                    dt=args.dt))
-    pile = Experiment(cfg, args.out / "pile", quiet=True).run().run
+    pile = Experiment(cfg, args.out / "pile", quiet=True).run()
     t0 = time.perf_counter()
     native, lammps = run_both(cfg, pile.stages["before"].state, args.out, np_=args.np)
     wall = time.perf_counter() - t0

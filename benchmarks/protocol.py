@@ -39,7 +39,7 @@ def run_once(dt: float, threads: int):
         cfg.integration, dt=dt, threads=threads))
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        run = Experiment(cfg, tmp, quiet=True).run().run
+        run = Experiment(cfg, tmp, quiet=True).run()
         return time.perf_counter() - t0, run
 
 

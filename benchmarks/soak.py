@@ -12,7 +12,7 @@ D_max wide, 20 layers, Table-1 law). The engine steps it at the paper's dt = 3.1
 ``--samples`` chunks; after each, the process's resident memory (VmRSS) and the
 diagnostics (energies, unbalanced force ratio, contacts, sliding) are sampled. Every
 ``--checkpoints``-th of the run the state is written as a run file checkpoint
-(:func:`diskpile.io.write_run`, status "running"), read back with its checksums, checked
+(:func:`diskpile.runfile.write_run`, status "running"), read back with its checksums, checked
 bit for bit against the engine's state, and the run continues from the loaded state (the
 resume path). Exit status 1 when memory grows or the diagnostics drift beyond the limits
 printed with the table.
@@ -33,8 +33,9 @@ import numpy as np
 from engine import DT, G, machine, pile, write_section
 
 from diskpile import config
-from diskpile.engine import Engine, diagnostics
-from diskpile.io import load_run, write_run
+from diskpile.diagnostics import diagnostics
+from diskpile.native import Engine
+from diskpile.runfile import load_run, write_run
 from diskpile.law import ContactLaw
 
 START, END = "<!-- bench:soak:start -->", "<!-- bench:soak:end -->"
@@ -74,7 +75,7 @@ def soak(steps: int, samples: int, checkpoints: int, threads: int, out: Path, lo
     rows, diag, written = [], {k: [] for k in ("step",) + FIELDS}, 0
     t0 = time.perf_counter()
     for k in range(1, samples + 1):
-        eng.step(chunk)
+        eng.advance(chunk)
         s = eng.state()
         d = diagnostics(s, law, G)
         for f in diag:

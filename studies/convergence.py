@@ -547,7 +547,7 @@ def main(argv=None) -> int:
         ap.error(f"the widths must be distinct, got {args.widths}")
 
     from diskpile import __version__, config
-    from diskpile.io import atomic_write_text
+    from diskpile.runfile import atomic_write_text
 
     base = config.load(PAPER)
     reference = args.widths[0]

@@ -215,7 +215,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     from diskpile import __version__
     from diskpile.config import load
-    from diskpile.io import atomic_write_text
+    from diskpile.runfile import atomic_write_text
     from diskpile.sweep import run_sweep
 
     cfg = load(PAPER)

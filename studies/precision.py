@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from diskpile.analysis import Options, elastic_fields
-from diskpile.io import atomic_write_text
+from diskpile.runfile import atomic_write_text
 from diskpile.measure import elastic, strain, synthetic
 from diskpile.measure.tessellation import Tessellation
 

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from diskpile import unload
-from diskpile.io import atomic_write_bytes, atomic_write_text, load_run
+from diskpile.runfile import atomic_write_bytes, atomic_write_text, load_run
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -85,7 +85,7 @@ def large_piles(folder: Path, seeds: list[int], jobs: int) -> dict:
     belongs to this run file, by its SHA-256; else :func:`diskpile.unload.sweep`) with the
     incremental path's breakdown, computed here down to 50 % without the reloads."""
     from diskpile.ensemble import map_seeds, seed_folder
-    from diskpile.io import file_sha256
+    from diskpile.runfile import file_sha256
 
     piles = {}
     for s in seeds:

@@ -122,4 +122,4 @@ def small_cfg():
 @pytest.fixture(scope="session")
 def reference(small_cfg, tmp_path_factory):
     """One uninterrupted protocol run of the 60-disk pile, shared by all tests."""
-    return Experiment(small_cfg, tmp_path_factory.mktemp("ref"), quiet=True).run().run
+    return Experiment(small_cfg, tmp_path_factory.mktemp("ref"), quiet=True).run()

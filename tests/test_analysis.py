@@ -84,7 +84,7 @@ def test_cli_writes_json_and_csv(reference, tmp_path, capsys):
 
 
 def test_analyse_refuses_a_run_without_both_states(reference, tmp_path, capsys):
-    from diskpile.io import write_run
+    from diskpile.runfile import write_run
 
     st = reference.stages["deposited"]
     path = write_run(tmp_path / "dep.h5", status="complete", config=reference.config,

@@ -11,7 +11,7 @@ import pytest
 from diskpile import anisotropy, config
 from diskpile.analysis import Options
 from diskpile.cli.main import main
-from diskpile.engine import Engine
+from diskpile.native import Engine
 from diskpile.frame import Frame
 from diskpile.measure import tensor
 from diskpile.theory import frozen

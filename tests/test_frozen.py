@@ -389,7 +389,7 @@ def test_frozen_response_matches_the_dem_at_rest(reference, small_cfg, tmp_path)
     cfg = dataclasses.replace(small_cfg, relax=relax,
                               perturb=dataclasses.replace(small_cfg.perturb, factor=0.99))
     run = Experiment(cfg, tmp_path, stages=("relax", "perturb", "relax_after"),
-                     start=reference.stages["before"].state, quiet=True).run().run
+                     start=reference.stages["before"].state, quiet=True).run()
     for name in ("before", "after"):
         assert run.stages[name].attrs["status"] == "at_rest"
     before = Frame.from_state(run.stages["before"].state, run.stages["before"].attrs["gravity"])

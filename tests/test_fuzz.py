@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 
 from diskpile.config import ConfigError, RunConfig, from_dict, loads
 from diskpile.frame import Frame, FrameError
-from diskpile.io import RunFileError, load_run, write_run
+from diskpile.runfile import RunFileError, load_run, write_run
 
 from conftest import assert_same_run, run_cli
 from test_config import SCHEMA, toml_document, values

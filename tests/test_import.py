@@ -12,7 +12,7 @@ from conftest import SMALL
 from diskpile.analysis import Options, analyse
 from diskpile.cli.main import main
 from diskpile.frame import Frame
-from diskpile.io import load_run
+from diskpile.runfile import load_run
 
 OPTS = Options(0.75, 0.75, 0.75)
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from diskpile import kernel, neighbors
+from diskpile.native import layout, loop, neighbors
+from diskpile.native.contact import overlap_limit
 from diskpile.box import Box
 from diskpile.law import ContactLaw
 
@@ -14,6 +15,40 @@ from conftest import random_state
 
 LAWS = [ContactLaw(), ContactLaw(mu=0.05, mu_base=0.02, eta_t=0.1),
         ContactLaw(damping_ratio_n=0.2, mu=1e-3)]
+
+
+def compute_forces(pos, vel, omega, radius, mass, inertia, force, torque, pairs, shift, xi,
+                   fn, ft, xi_base, fn_base, ft_base, width, height, gravity, law, dt,
+                   nchunk=1):
+    """Total forces and torques at the current positions, then the closing half kick of
+    dt/2 (the second half of a step of :func:`diskpile.native.loop.advance`), on separate
+    arrays (packed and unpacked here). With ``dt = 0`` it only evaluates the forces
+    (springs and velocities unchanged). ``nchunk > 1`` runs the multithreaded loop on that
+    many chunks.
+
+    Returns:
+        The first flagged disk (an overlap over :func:`overlap_limit`), or -1.
+    """
+    n = len(radius)
+    kin = layout.pack_disks(pos, vel, omega, radius, mass, inertia, dt)
+    acc = np.zeros((n, layout.ACC_FIELDS))
+    body = layout.body_forces(np.asarray(mass, dtype=np.float64), gravity)
+    layout.reset_forces(acc, body)
+    prs = layout.pair_state(xi, shift, width, height, fn, ft)
+    idx = layout.index(pairs, radius, mass, law, nchunk)
+    # own copies of the arrays the loops write (they are compiled noalias: a caller's two
+    # views of one buffer must not reach them)
+    base = [np.array(b, dtype=np.float64) for b in (xi_base, fn_base, ft_base)]
+    done, status, disk, _ = loop.advance(kin, acc, mass, idx, prs, *base, pos, height, body,
+                                         law, dt, 0.0, overlap_limit(radius), 0, loop.PENDING,
+                                         nchunk > 1)
+    xi_base[:], fn_base[:], ft_base[:] = base
+    xi[:], fn[:], ft[:] = prs.xi, prs.fn, prs.ft
+    vel[:] = kin[:, layout.VX:layout.VY + 1]
+    omega[:] = kin[:, layout.W]
+    force[:] = acc[:, layout.FX:layout.FY + 1]
+    torque[:] = acc[:, layout.TQ]
+    return disk
 
 
 def _kernel_forces(st, law, xi_pairs, xi_base, gravity, dt, parallel):
@@ -26,10 +61,10 @@ def _kernel_forces(st, law, xi_pairs, xi_base, gravity, dt, parallel):
     vel, omega = st.vel.copy(), st.omega.copy()   # the kernel kicks them by dt/2
     # parallel: three chunks, so that pairs between chunks are exercised
     nchunk = 3 if parallel else 1
-    bounds = kernel.index(pairs, st.radius, st.mass, law.as_array(), nchunk).bounds
+    bounds = layout.index(pairs, st.radius, st.mass, law.as_array(), nchunk).bounds
     owner = np.searchsorted(bounds, np.arange(st.n), side="right")
     assert np.any(owner[pairs[:, 0]] != owner[pairs[:, 1]]) or not parallel
-    bad = kernel.compute_forces(st.pos, vel, omega, st.radius, st.mass, st.inertia, out[0],
+    bad = compute_forces(st.pos, vel, omega, st.radius, st.mass, st.inertia, out[0],
                                 out[1], pairs, shift, xi, fn, ft, xb, fnb, ftb, st.box.width,
                                 height, np.asarray(gravity, float), law.as_array(), dt,
                                 nchunk)
@@ -107,19 +142,6 @@ def test_carry_history():
     np.testing.assert_array_equal(empty, np.zeros(5))
 
 
-def test_disk_pair_index_lists_pairs_in_order(rng):
-    st = random_state(rng)
-    pairs, _ = neighbors.build(st.pos, st.radius, st.box.width, st.box.height, 0.001)
-    start, entries = neighbors.disk_pair_index(pairs, st.n)
-    for k in range(st.n):
-        e = entries[start[k]:start[k + 1]]
-        p = np.where(e >= 0, e, -e - 1)
-        assert np.all(np.diff(p) > 0)
-        want = np.flatnonzero((pairs[:, 0] == k) | (pairs[:, 1] == k))
-        np.testing.assert_array_equal(p, want)
-        np.testing.assert_array_equal(e >= 0, pairs[p, 0] == k)
-
-
 def test_fold_counts_images():
     pos = np.array([[-0.01, 0.5], [0.25, -0.3], [0.1, 0.1]])
     image = np.zeros((3, 2), np.int64)
@@ -139,13 +161,13 @@ def test_chunked_forces_are_bit_identical_to_serial(rng, nchunk):
     xi0 = rng.normal(0, 2e-6, len(pairs))
     out = []
     for k in (1, nchunk):
-        bounds = kernel.index(pairs, st.radius, st.mass, ContactLaw().as_array(), k).bounds
+        bounds = layout.index(pairs, st.radius, st.mass, ContactLaw().as_array(), k).bounds
         assert bounds[0] == 0 and bounds[-1] == st.n and np.all(np.diff(bounds) >= 0)
         arrays = [st.vel.copy(), st.omega.copy(), np.zeros((st.n, 2)), np.zeros(st.n),
                   xi0.copy(), np.zeros(len(pairs)), np.zeros(len(pairs)),
                   np.zeros(st.n), np.zeros(st.n), np.zeros(st.n)]
         vel, omega, f, tq, xi, fn, ft, xb, fnb, ftb = arrays
-        assert kernel.compute_forces(st.pos, vel, omega, st.radius, st.mass, st.inertia, f,
+        assert compute_forces(st.pos, vel, omega, st.radius, st.mass, st.inertia, f,
                                      tq, pairs, shift, xi, fn, ft, xb, fnb, ftb,
                                      st.box.width, 0.0, np.array([0.0, -10.0]),
                                      ContactLaw().as_array(), 3.16e-7, k) == -1
@@ -164,7 +186,7 @@ def test_chunks_balance_the_disk_loop(rng, nchunk):
     st = random_state(rng, 40, 12, periodic_y=False)
     pairs, _ = neighbors.build(st.pos, st.radius, st.box.width, 0.0, 0.0008)
     pairs = pairs[pairs[:, 1] < st.n // 3]
-    idx = kernel.index(pairs, st.radius, st.mass, ContactLaw().as_array(), nchunk)
+    idx = layout.index(pairs, st.radius, st.mass, ContactLaw().as_array(), nchunk)
     b = idx.bounds.astype(np.int64)
     assert b[0] == 0 and b[-1] == st.n and np.all(np.diff(b) > 0)
     per_disk = np.bincount(pairs[:, 0], minlength=st.n) + \
@@ -185,25 +207,25 @@ def test_step_loop_arrays_never_overlap(rng, monkeypatch, threads):
     a promise that no two of their array arguments share memory. Every call the engine
     and compute_forces make, including those after a rebuild and from a saved state,
     keeps it."""
-    from diskpile.engine import Engine
+    from diskpile.native import Engine
 
     calls = []
     for name in ("_advance_serial", "_advance_par"):
-        real = getattr(kernel, name)
+        real = getattr(loop, name)
 
         def spy(*args, real=real):
             calls.append([a for a in args if isinstance(a, np.ndarray)])
             return real(*args)
-        monkeypatch.setattr(kernel, name, spy)
+        monkeypatch.setattr(loop, name, spy)
     st = random_state(rng, 10, 6, periodic_y=False)
     eng = Engine(st, ContactLaw(), dt=3.16e-7, gravity=10.0, threads=threads)
-    eng.step(20)
+    eng.advance(20)
     eng._rebuild()
-    eng.step(20)
-    Engine(eng.state(), ContactLaw(), dt=3.16e-7, gravity=10.0, threads=threads).step(5)
+    eng.advance(20)
+    Engine(eng.state(), ContactLaw(), dt=3.16e-7, gravity=10.0, threads=threads).advance(5)
     pairs, shift = neighbors.build(st.pos, st.radius, st.box.width, 0.0, 0.0008)
     z = [np.zeros(st.n) for _ in range(3)]
-    kernel.compute_forces(st.pos, st.vel.copy(), st.omega.copy(), st.radius, st.mass,
+    compute_forces(st.pos, st.vel.copy(), st.omega.copy(), st.radius, st.mass,
                           st.inertia, np.zeros((st.n, 2)), np.zeros(st.n), pairs, shift,
                           np.zeros(len(pairs)), np.zeros(len(pairs)), np.zeros(len(pairs)),
                           *z, st.box.width, 0.0, np.array([0.0, -10.0]),
@@ -219,7 +241,7 @@ def test_step_loop_arrays_never_overlap(rng, monkeypatch, threads):
 def test_fma_python_twin_rounds_once():
     """The no-JIT twin of the fma intrinsic rounds a*b + c once: 0.1 * 10 - 1 is the
     rounding error of 0.1 (5.55e-17), where two roundings give 0."""
-    from diskpile._jit import _fma_python
+    from diskpile.native._jit import _fma_python
 
     assert 0.1 * 10 - 1 == 0.0
     assert _fma_python(0.1, 10.0, -1.0) == 5.551115123125783e-17
@@ -233,12 +255,12 @@ import numpy as np
 sys.path.insert(0, {tests!r})
 from conftest import AREAL, jittered_packing
 from diskpile import config
-from diskpile.engine import Engine
+from diskpile.native import Engine
 from diskpile.state import disks
 box, pos, radius = jittered_packing(np.random.default_rng(5), 4, 3, box_height=False,
                                     lift=0.0)
 eng = Engine(disks(box, pos, radius, AREAL), config.RunConfig().contact_law(), dt=3.16e-6)
-eng.step(30)
+eng.advance(30)
 s = eng.state()
 np.save(sys.argv[1], np.concatenate([s.pos.ravel(), s.vel.ravel(), s.omega, s.contacts.fn]))
 """

@@ -16,7 +16,7 @@ from conftest import SMALL
 
 from diskpile.analysis import Options
 from diskpile.cli.main import main
-from diskpile.io import load_run
+from diskpile.runfile import load_run
 from diskpile.lammps import LammpsError, LammpsExperiment, command_line
 from diskpile.lammps.runner import PROGRESS
 from diskpile.lammps.xval import compare, run_both
@@ -111,9 +111,9 @@ def test_not_at_rest_ends_the_run(small_cfg, reference, tmp_path):
                                                                    max_time=0.003))
     start = reference.stages["deposited"].state
     run = LammpsExperiment(cfg, tmp_path / "lammps", AFTER_DEPOSIT, start=start,
-                           quiet=True).run().run
+                           quiet=True).run()
     native = Experiment(cfg, tmp_path / "native", AFTER_DEPOSIT, start=start,
-                        quiet=True).run().run
+                        quiet=True).run()
     assert run.status == native.status == "not_at_rest"
     assert list(run.stages) == list(native.stages) == ["before"]
     assert run.stages["before"].attrs["status"] == "not_at_rest"
@@ -142,7 +142,7 @@ def test_fast_fraction_in_the_deck(small_cfg, reference, tmp_path):
         cfg = dataclasses.replace(small_cfg, relax=dataclasses.replace(
             small_cfg.relax, max_speed=max_speed, max_time=0.3, fast_fraction=0.05))
         run = LammpsExperiment(cfg, tmp_path / status, ("relax",), start=start,
-                               quiet=True).run().run
+                               quiet=True).run()
         assert run.stages["before"].attrs["status"] == status
         deck = (tmp_path / status / "lammps" / "in.diskpile").read_text()
         assert "c_sums[9]<=0.05*c_sums[1]" in deck and "c_maxs[2]<" not in deck

@@ -15,9 +15,10 @@ from diskpile import config, lattice
 from diskpile.analysis import SLIDING, analyse
 from diskpile.box import Box
 from diskpile.config import ConfigError
-from diskpile.engine import Engine, diagnostics
+from diskpile.diagnostics import diagnostics
+from diskpile.native import Engine
 from diskpile.protocol import Experiment
-from diskpile.relax import contacts_per_disk
+from diskpile.contacts import contacts_per_disk
 from diskpile.state import disks
 from diskpile.theory import moduli
 
@@ -126,7 +127,7 @@ def test_a_kicked_lattice_keeps_its_order(kind):
     vel = np.random.default_rng(1).normal(0, 3e-3, pos.shape)
     st = disks(box, pos, radius, cfg.particles.areal_density, vel=vel)
     eng = Engine(st, cfg.contact_law(), dt=cfg.integration.dt, gravity=cfg.gravity.g)
-    eng.step(40_000)
+    eng.advance(40_000)
     s = eng.state()
     d = diagnostics(s, cfg.contact_law(), cfg.gravity.g)
     u = s.unwrapped - pos
@@ -206,7 +207,7 @@ def piles(tmp_path_factory):
         if kind not in cache:
             cfg = lattice_cfg(kind, ROWS[kind])
             out = tmp_path_factory.mktemp(kind)
-            cache[kind] = cfg, Experiment(cfg, out, quiet=True).run().run
+            cache[kind] = cfg, Experiment(cfg, out, quiet=True).run()
         return cache[kind]
     return get
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from diskpile.box import Box
-from diskpile.engine import BlowUpError, Engine
+from diskpile.native import BlowUpError, Engine
 from diskpile.law import ContactLaw
 from diskpile.restitution import clamped_collision, damping_ratio_for_restitution
 from diskpile.state import disks
@@ -31,7 +31,7 @@ def _collide(law, r1, r2, base, v0=0.05, dt=DT):
     steps_touching = 0
     was = False
     for _ in range(20000):
-        eng.step(1)
+        eng.advance(1)
         c = eng.state().contacts
         on = (c.fn_base[0] if base else c.fn.sum()) > 0
         steps_touching += on
@@ -113,7 +113,7 @@ def test_disk_launched_along_base_ends_rolling_at_two_thirds():
     st = disks(Box(0.5), [[0.1, R8 - 6.36 * np.pi * R8**2 * G / 1.27e4]], [R8], AREAL,
                vel=[[v0, 0.0]])
     eng = Engine(st, ContactLaw(), dt=DT, gravity=G)
-    eng.step(60_000)    # sliding lasts v0 / (3 mu g) = 8.3 ms = 26,000 steps
+    eng.advance(60_000)    # sliding lasts v0 / (3 mu g) = 8.3 ms = 26,000 steps
     s = eng.state()
     assert s.vel[0, 0] == pytest.approx(2 * v0 / 3, rel=1e-2)
     assert s.vel[0, 0] + s.omega[0] * R8 == pytest.approx(0.0, abs=1e-3 * v0)  # rolling
@@ -128,9 +128,9 @@ def test_tangential_load_below_mu_n_sticks_above_slides(ratio, sticks):
     st = st.replace(inertia=st.inertia * 1e12)
     gx = ratio * law.mu_base * G
     eng = Engine(st, law, dt=DT, gravity=(gx, -G))
-    eng.step(20_000)
+    eng.advance(20_000)
     v1 = eng.state().vel[0, 0]
-    eng.step(20_000)
+    eng.advance(20_000)
     v2 = eng.state().vel[0, 0]
     if sticks:
         assert abs(v2) < 1e-6 and abs(eng.state().contacts.ft_base[0]) < law.mu_base * \
@@ -142,7 +142,7 @@ def test_tangential_load_below_mu_n_sticks_above_slides(ratio, sticks):
 
 def _settle(st, law=ContactLaw(), steps=400_000, dt=3.16e-6):
     eng = Engine(st, law, dt=dt, gravity=G)
-    eng.step(steps)
+    eng.advance(steps)
     return eng.state()
 
 
@@ -201,7 +201,7 @@ def test_pair_across_the_periodic_boundary_feels_the_same_force():
         st = disks(Box(width), [[x0, 0.05], [x0 + 2 * R8 - 1e-5, 0.0505]], [R8, R8], AREAL,
                    vel=v, omega=[3.0, -1.0])
         eng = Engine(st, ContactLaw(), dt=DT, gravity=0.0)
-        eng.step(300)
+        eng.advance(300)
         out.append(eng.state())
     a, b = out
     np.testing.assert_allclose(a.vel, b.vel, rtol=0, atol=1e-12)
@@ -216,7 +216,7 @@ def test_unwrapped_positions_are_continuous_across_wraps():
     st = disks(Box(0.05, 0.05), [[0.01, 0.02]], [R8], AREAL, vel=[[3.0, -1.3]])
     eng = Engine(st, ContactLaw(), dt=1e-5, gravity=0.0)
     for k in range(1, 21):
-        eng.step(500)
+        eng.advance(500)
         s = eng.state()
         np.testing.assert_allclose(s.unwrapped[0], [0.01 + 3.0 * k * 5e-3,
                                                     0.02 - 1.3 * k * 5e-3], atol=1e-12)
@@ -228,7 +228,7 @@ def test_blow_up_names_step_and_disk():
     st = disks(Box(0.1), [[0.05, R8 + 1e-4]], [R8], AREAL, vel=[[0.0, -5.0]])
     eng = Engine(st, ContactLaw(kn=10.0, eta_n=0.0), dt=DT, gravity=G)
     with pytest.raises(BlowUpError, match=r"overlap .* at step \d+ .*disk 0.*dt"):
-        eng.step(100_000)
+        eng.advance(100_000)
 
 
 def test_non_finite_values_stop_the_run_naming_the_disk():
@@ -236,7 +236,7 @@ def test_non_finite_values_stop_the_run_naming_the_disk():
                vel=[[0.0, 0.0], [np.nan, 0.0]])
     eng = Engine(st, ContactLaw(), dt=DT, gravity=G)
     with pytest.raises(BlowUpError, match=r"non-finite .* at step \d+ .*disk 1"):
-        eng.step(10)
+        eng.advance(10)
 
 
 @pytest.mark.parametrize("overlap, fails", [(0.0485, False), (0.0505, True)])
@@ -252,14 +252,14 @@ def test_overlap_limit_is_per_pair(overlap, fails):
     assert overlap * R8 > 0.05 * R76
     if fails:
         with pytest.raises(BlowUpError, match=r"overlap 5.05 % .*disk [01]"):
-            Engine(st, ContactLaw(eta_n=0.0), dt=DT, gravity=(0.0, 0.0)).step(5)
+            Engine(st, ContactLaw(eta_n=0.0), dt=DT, gravity=(0.0, 0.0)).advance(5)
     else:
         spun = disks(st.box, st.pos, st.radius, AREAL, omega=[3.0, -2.0, 1.0])
         one = Engine(spun, ContactLaw(eta_n=0.0), dt=DT, gravity=G)
-        assert one.step(50) == 50              # every step flagged, each a near miss
+        assert one.advance(50) == 50              # every step flagged, each a near miss
         each = Engine(spun, ContactLaw(eta_n=0.0), dt=DT, gravity=G)
         for _ in range(50):
-            each.step(1)
+            each.advance(1)
         a, b = one.state(), each.state()
         assert a.pos[1, 0] > st.pos[1, 0]      # the pair moved apart
         for f in ("pos", "vel", "omega", "theta", "force", "torque"):
@@ -276,7 +276,7 @@ def test_skin_does_not_change_the_trajectory(rng):
     for skin, skin_min in ((2e-5, 2e-5), (2e-3, 2e-3), (2e-3, 2e-5)):   # last: sized
         eng = Engine(st, ContactLaw(), dt=DT, gravity=G, skin=skin, skin_min=skin_min)
         for _ in range(20):
-            eng.step(1_000)
+            eng.advance(1_000)
         out.append(eng.state())
     for other in out[1:]:
         np.testing.assert_allclose(out[0].unwrapped, other.unwrapped, rtol=0, atol=1e-13)
@@ -291,7 +291,7 @@ def test_skin_is_sized_to_the_fastest_disk(rng):
     v[3] = [0.1, 0.0]
     eng = Engine(disks(box, pos, radius, AREAL, vel=v), ContactLaw(), dt=DT, gravity=G,
                  skin=1e-3, skin_min=1e-5)
-    from diskpile.engine import REBUILD_STEPS
+    from diskpile.native.neighbors import REBUILD_STEPS
     assert eng.skin == pytest.approx(2 * REBUILD_STEPS * 0.1 * DT)    # 3.2e-5 m
     still = Engine(disks(box, pos, radius, AREAL), ContactLaw(), dt=DT, gravity=G,
                    skin=1e-3, skin_min=1e-5)
@@ -301,7 +301,7 @@ def test_skin_is_sized_to_the_fastest_disk(rng):
     eng = Engine(fast, ContactLaw(), dt=DT, gravity=G, skin=1e-3, skin_min=1e-5)
     assert eng.skin == 1e-3
     eng._vel[:] = 0.0
-    eng.step(1)
+    eng.advance(1)
     assert eng.skin == 1e-5
     with pytest.raises(ValueError, match="skin_min"):
         Engine(fast, ContactLaw(), dt=DT, skin=1e-3, skin_min=2e-3)
@@ -314,7 +314,7 @@ def test_one_and_two_threads_are_bit_identical(rng):
     out = []
     for threads in (1, 2):
         eng = Engine(st, ContactLaw(), dt=DT, gravity=G, threads=threads)
-        eng.step(5_000)
+        eng.advance(5_000)
         out.append(eng.state())
     for f in ("pos", "vel", "omega", "force", "torque"):
         np.testing.assert_array_equal(getattr(out[0], f), getattr(out[1], f))
@@ -326,11 +326,11 @@ def test_saved_state_continues_bit_for_bit(rng):
                                         jitter=0.02, lift=0.002)
     st = disks(box, pos, radius, AREAL)
     eng = Engine(st, ContactLaw(), dt=DT, gravity=G)
-    eng.step(7_000)
+    eng.advance(7_000)
     mid = eng.state()
-    eng.step(9_000)
+    eng.advance(9_000)
     again = Engine(mid, ContactLaw(), dt=DT, gravity=G)
-    again.step(9_000)
+    again.advance(9_000)
     for f in ("pos", "vel", "omega", "image"):
         np.testing.assert_array_equal(getattr(eng.state(), f), getattr(again.state(), f))
 
@@ -339,7 +339,7 @@ def test_added_disks_keep_the_old_springs(rng):
     box, pos, radius = jittered_packing(rng, 10, 2, box_height=False, spacing=1.03,
                                         jitter=0.02, lift=0.002)
     eng = Engine(disks(box, pos, radius, AREAL), ContactLaw(), dt=3.16e-6, gravity=G)
-    eng.step(20_000)
+    eng.advance(20_000)
     before = eng.state()
     from diskpile.state import add_disks
     grown = add_disks(before, [[0.02, 0.05], [0.05, 0.05]], [R8, R76], AREAL)

@@ -17,9 +17,10 @@ import pytest
 from diskpile import config
 from diskpile.cli.main import main
 from diskpile.deposit import draw_radii, release_positions
-from diskpile.io import RunFileError, load_run, write_run
+from diskpile.runfile import RunFileError, load_run, write_run
 from diskpile.protocol import Experiment, RunError
-from diskpile.relax import contacts_per_disk, rest_criteria
+from diskpile.contacts import contacts_per_disk
+from diskpile.relax import rest_criteria
 
 from conftest import SMALL, datasets
 
@@ -96,13 +97,13 @@ def test_release_positions_do_not_overlap():
 
 
 def test_same_seed_identical_files_different_seed_differs(reference, small_cfg, tmp_path):
-    again = Experiment(small_cfg, tmp_path / "a", quiet=True).run().run
+    again = Experiment(small_cfg, tmp_path / "a", quiet=True).run()
     a, b = datasets(reference.path), datasets(again.path)
     assert a.keys() == b.keys()
     for k in a:
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
     other = dataclasses.replace(small_cfg, seed=small_cfg.seed + 1)
-    dep = Experiment(other, tmp_path / "b", stages=("deposit",), quiet=True).run().run
+    dep = Experiment(other, tmp_path / "b", stages=("deposit",), quiet=True).run()
     assert not np.array_equal(dep.stages["deposited"].state.pos,
                               reference.stages["deposited"].state.pos)
 
@@ -202,7 +203,7 @@ def test_a_run_file_from_an_older_version_is_still_its_run(reference, small_cfg,
     assert older != run.config
     write_run(tmp_path / "run.h5", status="complete", config=older, seed=3,
               progress=run.progress, stages=stages, diagnostics=run.diagnostics)
-    assert Experiment(small_cfg, tmp_path, quiet=True).run().run.status == "complete"
+    assert Experiment(small_cfg, tmp_path, quiet=True).run().status == "complete"
     other = dataclasses.replace(small_cfg, seed=4)
     with pytest.raises(RunError, match="holds a run of a different configuration"):
         Experiment(other, tmp_path, quiet=True).run()
@@ -215,7 +216,7 @@ def test_not_at_rest_is_reported_not_hidden(reference, tmp_path, capsys):
                                                                unbalanced=1e-12))
     deposited = reference.stages["deposited"]
     run = Experiment(tight, tmp_path / "n", stages=("relax",), start=deposited.state,
-                     quiet=True).run().run
+                     quiet=True).run()
     assert run.status == "not_at_rest"
     assert run.progress["results"]["relax"]["status"] == "not_at_rest"
     assert "after" not in run.stages
@@ -237,7 +238,7 @@ def test_gravity_ramp_reaches_the_factor_gradually(reference, small_cfg, tmp_pat
     pert = dataclasses.replace(small_cfg.perturb, mode="ramp", ramp_time=0.004)
     cfg = dataclasses.replace(small_cfg, perturb=pert)
     run = Experiment(cfg, tmp_path, stages=("perturb", "relax_after"),
-                     start=reference.stages["before"].state, quiet=True).run().run
+                     start=reference.stages["before"].state, quiet=True).run()
     assert run.status == "complete"
     res = run.progress["results"]["perturb"]
     assert res["gravity_before"] == 10.0 and res["gravity_after"] == pytest.approx(9.0)

@@ -25,7 +25,7 @@ import pytest
 import diskpile
 from diskpile import config
 from diskpile.cli.main import main
-from diskpile.io import load_run, write_run
+from diskpile.runfile import load_run, write_run
 from diskpile.protocol import STAGES, Experiment
 from diskpile.relax import RestCriteria
 
@@ -44,7 +44,7 @@ def often(small_cfg, tmp_path_factory):
     folder = tmp_path_factory.mktemp("often")
     toml = folder / "often.toml"
     toml.write_text(config.dumps(cfg))
-    run = Experiment(config.load(toml), folder / "ref", quiet=True).run().run
+    run = Experiment(config.load(toml), folder / "ref", quiet=True).run()
     assert run.status == "complete"
     return toml, run.path
 
@@ -167,7 +167,7 @@ def test_sigterm_and_sigint_checkpoint_then_resume_is_bit_identical(small_cfg, t
                               integration=dataclasses.replace(small_cfg.integration, dt=1e-6))
     toml = tmp_path / "never.toml"
     toml.write_text(config.dumps(cfg))
-    want = Experiment(config.load(toml), tmp_path / "ref", quiet=True).run().run.path
+    want = Experiment(config.load(toml), tmp_path / "ref", quiet=True).run().path
     out = tmp_path / "out"
     steps = []
     for signum, code in ((signal.SIGTERM, 143), (signal.SIGINT, 130)):
@@ -313,7 +313,7 @@ def test_two_threads_write_the_same_run_file_as_one(reference, small_cfg, tmp_pa
     serial reference run wrote, bit for bit but for the thread setting and wall times."""
     cfg = dataclasses.replace(small_cfg, integration=dataclasses.replace(
         small_cfg.integration, threads=2))
-    run = Experiment(cfg, tmp_path / "2", quiet=True).run().run
+    run = Experiment(cfg, tmp_path / "2", quiet=True).run()
     assert config.loads(run.config).integration.threads == 2
     assert config.loads(load_run(reference.path).config).integration.threads == 1
     assert_same_run(run.path, reference.path, skip=("config",))

@@ -19,7 +19,7 @@ from conftest import SMALL
 from diskpile.analysis import Options
 from diskpile.cli.main import main
 from diskpile.config import ConfigError, load
-from diskpile.io import load_run
+from diskpile.runfile import load_run
 from diskpile.sweep import parse_set, points, run_sweep
 
 OPTS = Options(0.75, 0.75, 0.75)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from diskpile.kernel import pair_contact
+from diskpile.native.contact import pair_contact
 from diskpile.theory import moduli
 
 KN, KT = 1.27e4, 2.54e3

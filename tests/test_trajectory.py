@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from diskpile.engine import Engine
+from diskpile.native import Engine
 from diskpile.law import ContactLaw
 from diskpile.state import disks
 
@@ -39,7 +39,7 @@ def final_state(law: ContactLaw, threads: int) -> dict[str, np.ndarray]:
                omega=rng.normal(0, 5, len(radius)))
     eng = Engine(st, law, dt=DT, gravity=10.0, threads=threads)
     for k in CALLS:
-        eng.step(k)
+        eng.advance(k)
     s = eng.state()
     out = {f: getattr(s, f) for f in FIELDS}
     out.update(xi=s.neighbors.xi, pairs=s.neighbors.pairs, fn=s.contacts.fn,

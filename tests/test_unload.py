@@ -123,7 +123,7 @@ def test_bad_factors_are_one_line_errors(reference, tmp_path, capsys, factors, e
 
 def test_a_run_without_a_before_state_is_refused(reference, tmp_path, capsys):
     """A run file of the deposition alone: one line naming the file, exit 2."""
-    from diskpile.io import write_run
+    from diskpile.runfile import write_run
 
     st = reference.stages["deposited"]
     path = tmp_path / "dep" / "run.h5"

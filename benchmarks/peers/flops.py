@@ -9,7 +9,7 @@ The microbenchmarks are numba loops of K independent chains (``x = fma(x, b, a)`
 vectorizer off (scalar: one instruction per chain and step) and on (the K chains packed
 into vector registers; the width is read from the machine code). K = 1 gives the latency,
 K = 16 saturates the scalar ports, K = 64 the vector ones. The limit then takes the
-floating-point work of one step of ``diskpile.kernel`` on the cached 495-disk pile (counts
+floating-point work of one step of ``diskpile.native.loop`` on the cached 495-disk pile (counts
 per listed pair, per contact, per base contact and per disk: ``docs/performance.md``) at
 the measured rates, and compares it with ``Engine.step`` (``engine.time_steps``).
 """
@@ -29,9 +29,9 @@ import numba
 import numpy as np
 from engine import pile, pile_facts, time_steps
 
-from diskpile._jit import fma
+from diskpile.native._jit import fma
 
-#: FP instructions of one step, from diskpile/kernel.py (docs/performance.md has the
+#: FP instructions of one step, from diskpile/native/loop.py (docs/performance.md has the
 #: line-by-line count): (adds, muls, fmas, compares) per item; sqrt and div per contact
 PER_PAIR = (4, 2, 1, 1)          # every listed pair: separation, d^2, the touch test
 PER_CONTACT = (7, 8, 11, 3)      # a touching pair, beyond PER_PAIR (+1 sqrt, +1 div)

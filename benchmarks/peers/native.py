@@ -6,7 +6,8 @@ import time
 
 from common import DT, G, Result
 
-from diskpile.engine import Engine, diagnostics
+from diskpile.diagnostics import diagnostics
+from diskpile.native import Engine
 from diskpile.law import ContactLaw
 
 
@@ -19,11 +20,11 @@ def run(st, cores: int, warmup: int, steps: int) -> Result:
     """One timed run of ``steps`` steps of ``Engine.step`` on ``cores`` threads."""
     law = ContactLaw()
     eng = Engine(st, law, dt=DT, gravity=G, threads=cores)
-    eng.step(warmup)
+    eng.advance(warmup)
     s = eng.state()
     d = diagnostics(s, law, G)
     t0 = time.perf_counter()
-    eng.step(steps)
+    eng.advance(steps)
     wall = time.perf_counter() - t0
     return Result(wall=wall, base=float(s.contacts.fn_base.sum()),
                   weight=float(s.mass.sum() * G), contacts=d.contacts)

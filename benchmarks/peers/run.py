@@ -26,7 +26,7 @@ density 1060, I = m r^2 / 2, g = 10, periodic in x, flat base at y = 0, on
 Each run has a warm-up at the benchmark dt, then the at-rest check (vertical base reaction
 = weight within 1e-3, the same touching contacts as diskpile's pile within 1 %), then the
 timed steps (only those: LAMMPS's "Loop time" of the last ``run``, YADE's
-``O.run(N, True)``, diskpile's ``Engine.step(N)``). The engines alternate run by run
+``O.run(N, True)``, diskpile's ``Engine.advance(N)``). The engines alternate run by run
 (A B C A B C ...); medians over the repetitions. A peer that is missing, fails or fails
 the check is reported with the reason, never left out.
 
@@ -57,7 +57,7 @@ from common import DT, PeerError
 from engine import machine, pile, pile_facts, write_section
 
 from diskpile import config
-from diskpile.io import RunFileError, load_run
+from diskpile.runfile import RunFileError, load_run
 from diskpile.lammps import LammpsError, command_line
 
 ROOT = Path(__file__).resolve().parents[2]

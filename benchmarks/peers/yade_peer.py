@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 from common import DT, G, PeerError, Result
 
-from diskpile.engine import Engine, overlaps
+from diskpile.contacts import overlaps
+from diskpile.native import Engine
 from diskpile.law import ContactLaw
 
 SCRIPT = Path(__file__).resolve().parent / "yade_script.py"

@@ -24,7 +24,7 @@ from diskpile.protocol import Experiment
 root = next(p for p in (Path.cwd(), *Path.cwd().parents) if (p / "configs").is_dir())
 cfg = config.load(root / "configs" / "small.toml")
 work = Path(tempfile.mkdtemp())
-pile = Experiment(cfg, work / "native", stages=("deposit", "relax"), quiet=True).run().run
+pile = Experiment(cfg, work / "native", stages=("deposit", "relax"), quiet=True).run()
 state = pile.stages["before"].state       # the stand-in: a pile at rest
 radii = sorted(set(state.radius.tolist()))
 lines = ["pile", "", f"{state.n} atoms", f"{len(radii)} atom types", "",

@@ -18,7 +18,7 @@ from diskpile.protocol import Experiment, summary
 root = next(p for p in (Path.cwd(), *Path.cwd().parents) if (p / "configs").is_dir())
 cfg = config.load(root / "configs" / "small.toml")
 out = Path(tempfile.mkdtemp())
-run = Experiment(cfg, out, quiet=True).run().run
+run = Experiment(cfg, out, quiet=True).run()
 print(summary(run))
 
 # %% [markdown]

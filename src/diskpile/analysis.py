@@ -32,7 +32,7 @@ import numpy as np
 
 from .config import RunConfig, loads
 from .frame import Frame
-from .io import Run, load_run
+from .runfile import Run, load_run
 from .measure import elastic, fabric, profiles, strain, stress
 from .measure.tessellation import Tessellation
 from .results import MEAN_FIELD, MEAN_FIELD_CONSTANTS, PAIRED, PAIRED_TAIL, PREDICTED
@@ -563,7 +563,7 @@ def slices_csv(rows: list) -> str:
 
 def write(results: dict, rows: list, out: Path) -> tuple[Path, Path]:
     """Write ``analysis.json`` and ``slices.csv`` into ``out`` atomically."""
-    from .io import atomic_write_text
+    from .runfile import atomic_write_text
 
     out.mkdir(parents=True, exist_ok=True)
     return (atomic_write_text(out / "analysis.json", json.dumps(results, indent=2) + "\n"),

@@ -341,7 +341,7 @@ class IntegrationConfig(Section):
     skin_min_dmax : float
         Smallest Verlet skin [-], > 0 and <= ``skin_dmax``. Between the two the engine
         sizes the skin at each neighbour-list build to the fastest disk (about
-        ``diskpile.engine.REBUILD_STEPS`` steps between builds), so a pile at rest lists
+        ``diskpile.native.neighbors.REBUILD_STEPS`` steps between builds), so a pile at rest lists
         few more pairs than it has contacts; equal values give a fixed skin.
     threads : int
         Number of threads of the numba engine, >= 1.

@@ -24,7 +24,7 @@ from . import __version__
 from .analysis import FACTORS, Options, slices_csv
 from .config import RunConfig
 from .errors import DiskpileError
-from .io import atomic_write_text
+from .runfile import atomic_write_text
 from .results import HEADLINE, paper_value
 
 __all__ = ["MAIN_KEYS", "RETRIES", "binned_rows", "elastic_piles", "mean_results",
@@ -61,7 +61,7 @@ def pile(cfg: RunConfig, folder: Path, options: Options = Options(), quiet: bool
         from .lammps import LammpsExperiment
 
         outcome = LammpsExperiment(cfg, folder, quiet=quiet, **lammps).run()
-    status = outcome.run.status
+    status = outcome.status
     if report:
         rep = folder / "report"
         if cached_analysis(outcome.path, rep, options) is None or \
@@ -72,7 +72,7 @@ def pile(cfg: RunConfig, folder: Path, options: Options = Options(), quiet: bool
     cached = cached_analysis(outcome.path, cache, options)
     if cached is not None:
         return status, cached[0]
-    results = plain(run_results(outcome.run, options)[0])
+    results = plain(run_results(outcome, options)[0])
     cache.mkdir(exist_ok=True)
     atomic_write_text(cache / "results.json", json.dumps(results, indent=1) + "\n")
     return status, results

@@ -17,14 +17,14 @@ in every frame. CSV files hold the same per-disk columns.
 from __future__ import annotations
 
 import csv
-import io as _io
+import io
 from pathlib import Path
 
 import numpy as np
 
 from .analysis import increments
 from .frame import Frame, FrameError
-from .io import Run, atomic_write_text, load_run
+from .runfile import Run, atomic_write_text, load_run
 from .measure import strain
 from .measure.tessellation import Tessellation
 
@@ -165,7 +165,7 @@ def disks_csv(frame: Frame, fields: dict) -> str:
     """CSV text: index, x, y [m] and the per-disk fields flattened (xx, xy, yx, yy)."""
     cols = {"index": np.arange(frame.n), "x": frame.pos[:, 0], "y": frame.pos[:, 1],
             **_columns(fields)}
-    buf = _io.StringIO()
+    buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(cols)
     w.writerows(zip(*cols.values()))

@@ -155,7 +155,7 @@ class Frame:
     @classmethod
     def from_state(cls, state: State, gravity: float) -> "Frame":
         """The Frame of an engine State under gravity ``gravity`` [m/s^2]."""
-        from .io import contact_list
+        from .runfile import contact_list
 
         c = contact_list(state)
         return cls.from_arrays(state.box.width, state.unwrapped, state.radius, state.mass,
@@ -164,7 +164,7 @@ class Frame:
     @classmethod
     def from_run(cls, path, stage: str) -> "Frame":
         """The Frame of stored stage ``stage`` of a run file."""
-        from .io import load_run
+        from .runfile import load_run
 
         run = load_run(path)
         if stage not in run.stages:

@@ -48,7 +48,7 @@ from .box import Box
 from .config import RunConfig, dumps, override
 from .errors import DiskpileError
 from .frame import Frame, FrameError
-from .io import file_sha256, write_run
+from .runfile import file_sha256, write_run
 from .state import ContactForces, Neighbors, State
 
 __all__ = ["ARRAY_KEYS", "LAMMPS_COLUMNS", "ForeignStateError", "columns", "continuous",

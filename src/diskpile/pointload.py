@@ -42,7 +42,7 @@ import numpy as np
 from . import __version__, analysis, config
 from .analysis import Options, contact_changes
 from .frame import Frame
-from .io import atomic_write_text, file_sha256, load_run
+from .runfile import atomic_write_text, file_sha256, load_run
 from .measure import elastic
 from .theory import frozen, layer
 

@@ -1,6 +1,7 @@
-"""The paper's experiment as one resumable protocol.
+"""The paper's experiment as one resumable protocol on the native engine.
 
-Stages, in order (each a condition checked every ``relax.check_every`` steps)::
+Stages, in order (:data:`diskpile.stages.PROTOCOL`; each a condition checked every
+``relax.check_every`` steps)::
 
     deposit      release layer after layer; each when the pile has nearly settled
                  (max speed < deposition.settle_speed) or max_layer_time has passed
@@ -17,17 +18,23 @@ on fixed multiples of the check interval). A relaxation that does not reach rest
 ``relax.max_time`` ends the run with status "not_at_rest". SIGINT or SIGTERM (in the main
 thread) stops a run at the next check, after a checkpoint of that moment, by raising
 :class:`Interrupted`: no work since the last regular checkpoint is lost.
+
+The loop is observed: after every check each :class:`Observer` attached to the experiment
+(:meth:`Experiment.attach`, as ASE attaches observers to a dynamics) sees the typed
+:class:`Progress` record and the :class:`~diskpile.diagnostics.Diagnostics` of the check.
+The checkpoints (:class:`Checkpoints`) and the progress bar (:class:`ProgressBar`) are two
+such observers.
+
+Room: the native protocol's control flow; imports the native engine, ``stages``,
+``runctl``, ``runfile``, ``relax``, ``diagnostics``, ``deposit``, ``lattice`` and the
+config.
 """
 
 from __future__ import annotations
 
-import contextlib
-import fcntl
 import math
-import signal
-import threading
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -35,88 +42,141 @@ from tqdm import tqdm
 
 from . import config as config_mod
 from . import memory
+from .box import Box
 from .config import RunConfig
 from .deposit import draw_radii, release_positions
-from .engine import Diagnostics, Engine, diagnostics
-from .errors import DiskpileError, Interrupted
-from .io import Run, load_run, remove_stale_temporaries, write_run
+from .diagnostics import Diagnostics, diagnostics
+from .errors import Interrupted
+from .native import Engine
 from .relax import rest_criteria
-from .box import Box
+from .runctl import RUN_FILE, RunError, RunLock, stop_on_signals
+from .runfile import Run, load_run, remove_stale_temporaries, write_run
+from .stages import BY_NAME, STAGES, STORED, Deposit, Perturb, Relax, checked_stages
 from .state import State, add_disks, disks
 
-STAGES = ("deposit", "relax", "perturb", "relax_after")
-#: the state stored at the end of each stage
-STORED = {"deposit": "deposited", "relax": "before", "relax_after": "after"}
+__all__ = ["Checkpoints", "DIAG_FIELDS", "Experiment", "Observer", "Progress", "ProgressBar",
+           "RUN_FILE", "RunError", "STAGES", "STORED", "case_start", "point_load", "run_case",
+           "summary"]
+
 DIAG_FIELDS = ("step", "time", "kinetic", "elastic", "potential", "max_speed", "unbalanced",
                "contacts", "base_contacts", "sliding")
-RUN_FILE = "run.h5"
 
 
-class RunError(DiskpileError):
-    """The protocol cannot start or continue (one-line message)."""
+@dataclass
+class Progress:
+    """Where the protocol stands: the record stored in the run file (``progress``) and
+    read back to resume.
+
+    Attributes:
+        stage: the stage running, None when the protocol has ended.
+        layer: layers released so far.
+        stage_t0 [s], stage_step0, stage_wall0 [s]: simulated time, step and wall time at
+            the start of the stage.
+        last_release: simulated time of the last layer's release [s].
+        held_since: simulated time since which the rest criteria hold [s], or None.
+        g, g0: gravity now and at the start of the stage [m/s^2].
+        wall: wall time spent so far [s].
+        results: stage name -> its attributes (status, steps, times, rest criteria...).
+        last_checkpoint: the step of the last regular checkpoint.
+        gx: the horizontal body acceleration of a shear load [m/s^2], or None.
+        point: [disk, F_x, F_y] of a point load [N], or None.
+    """
+
+    stage: str | None
+    g: float
+    g0: float
+    layer: int = 0
+    stage_t0: float = 0.0
+    stage_step0: int = 0
+    last_release: float = 0.0
+    held_since: float | None = None
+    wall: float = 0.0
+    stage_wall0: float = 0.0
+    results: dict = field(default_factory=dict)
+    last_checkpoint: int = 0
+    gx: float | None = None
+    point: list | None = None
+
+    def as_dict(self) -> dict:
+        """The JSON-able record of the run file (the loads' keys only when set)."""
+        d = asdict(self)
+        return {k: v for k, v in d.items() if v is not None or k not in ("gx", "point")}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Progress":
+        """The record of a run file's ``progress``."""
+        names = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in d.items() if k in names})
 
 
-@contextlib.contextmanager
-def _stop_on_signals():
-    """Within: SIGINT and SIGTERM append their number to the yielded list instead of
-    stopping the process (a second SIGINT interrupts at once); in threads other than the
-    main one (where handlers cannot be set) the list stays empty."""
-    stop: list = []
-    if threading.current_thread() is not threading.main_thread():
-        yield stop
-        return
+class Observer:
+    """Sees the protocol's loop: :meth:`begin` when a stage starts (or resumes),
+    :meth:`check` after each check (the stage's condition already tested, so
+    ``progress.stage`` may have moved on), :meth:`end` when the stage ends and
+    :meth:`close` when the loop stops, however it stops. Subclass and override."""
 
-    def handler(signum, frame):
-        if stop and signum == signal.SIGINT:
-            raise KeyboardInterrupt
-        stop.append(signum)
+    def begin(self, exp: "Experiment", stage: str) -> None:
+        """A stage starts or resumes."""
 
-    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield stop
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
+    def check(self, exp: "Experiment", stage: str, d: Diagnostics) -> None:
+        """After a check of ``stage``."""
+
+    def end(self, exp: "Experiment", stage: str) -> None:
+        """``stage`` has ended."""
+
+    def close(self) -> None:
+        """The loop has stopped."""
 
 
-@dataclass(frozen=True)
-class Outcome:
-    """What :meth:`Experiment.run` returns: the run file's path and contents."""
+class Checkpoints(Observer):
+    """Rewrite the run file with status "running" every ``every`` steps
+    (``output.checkpoint_every``) and at once when a stop signal has arrived; a stop's
+    checkpoint leaves the schedule as it was."""
 
-    path: Path
-    run: Run
+    def __init__(self, every: int):
+        self.every = int(every)
 
-
-def checked_stages(stages, start) -> tuple:
-    """``stages`` as a tuple, checked: consecutive names of :data:`STAGES`, and a start
-    state given when deposition is skipped (raises ValueError)."""
-    stages = tuple(stages)
-    if not stages or stages[0] not in STAGES \
-            or stages != STAGES[STAGES.index(stages[0]):][:len(stages)]:
-        raise ValueError(f"stages must be consecutive in {STAGES}, got {stages}")
-    if stages[0] != "deposit" and start is None:
-        raise ValueError("a start state is needed when deposition is skipped")
-    return stages
+    def check(self, exp, stage, d):
+        p = exp.progress
+        due = d.step - p.last_checkpoint >= self.every
+        if p.stage is not None and (due or exp.stop_requested):
+            if due:
+                p.last_checkpoint = d.step
+            exp.write("running")
 
 
-class _Lock:
-    """An exclusive lock on a run folder (released by the OS if the process dies)."""
+class ProgressBar(Observer):
+    """A tqdm bar per stage: layers for deposition, checks otherwise, with the time, the
+    speed and what holds a relaxation in its postfix."""
 
-    def __init__(self, folder: Path):
-        self.path = folder / ".lock"
+    def __init__(self):
+        self.bar = None
 
-    def __enter__(self):
-        self.fh = open(self.path, "w")
-        try:
-            fcntl.flock(self.fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            self.fh.close()
-            raise RunError(f"{self.path.parent}: another diskpile run is using this folder")
-        return self
+    def begin(self, exp, stage):
+        total = exp.n_layers if BY_NAME[stage].unit == "layer" else None
+        self.bar = tqdm(total=total, desc=f"{stage:>11}", unit=BY_NAME[stage].unit,
+                        dynamic_ncols=True)
 
-    def __exit__(self, *exc):
-        fcntl.flock(self.fh, fcntl.LOCK_UN)
-        self.fh.close()
+    def check(self, exp, stage, d):
+        bar, p = self.bar, exp.progress
+        if BY_NAME[stage].unit == "layer":
+            bar.update(p.layer - bar.n)
+        else:
+            bar.update(1)
+        # a relaxation shows what the rest rule holds: the fastest force-carrying disk
+        rest = f", carrying max {exp.rest.max_speed:.2e} m/s" \
+            if isinstance(BY_NAME[stage], Relax) and exp.rest is not None else ""
+        bar.set_postfix_str(f"t={d.time:.4f} s, {d.step / max(p.wall, 1e-9):.3g} "
+                            f"steps/s, unbalanced {d.unbalanced:.2e}, KE {d.kinetic:.2e} J"
+                            + rest, refresh=False)
+
+    def end(self, exp, stage):
+        self.close()
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
 
 
 class Experiment:
@@ -128,7 +188,12 @@ class Experiment:
         stages: the stages to run, a contiguous part of :data:`STAGES`.
         start: the state to start from when the first stage is not "deposit".
         carry: stored stages (name -> (State, attrs)) copied into the new run file.
-        quiet: no progress bars.
+        quiet: no progress bar (:class:`ProgressBar`).
+
+    Attributes:
+        progress: the :class:`Progress` record (set when the run starts).
+        rest: the rest criteria of the last check of a relaxation, or None.
+        observers: the attached observers, called in order (checkpoints first).
     """
 
     def __init__(self, cfg: RunConfig, out, stages=STAGES, start: State | None = None,
@@ -138,10 +203,15 @@ class Experiment:
         self.stages = checked_stages(stages, start)
         self.start = start
         self.carry = dict(carry or {})
-        self.rest = None            # the rest criteria of the last check of a relaxation
-        self.quiet = quiet
+        self.rest = None
         self.toml = config_mod.dumps(cfg)
         self.law = cfg.contact_law()
+        self.observers: list[Observer] = [Checkpoints(cfg.output.checkpoint_every)]
+        if not quiet:
+            self.attach(ProgressBar())
+        self._stop: list = []
+        self._checks = {Deposit: self._check_deposit, Relax: self._check_rest,
+                        Perturb: self._check_perturb}
 
     # -- public -------------------------------------------------------------------------
     @property
@@ -149,13 +219,23 @@ class Experiment:
         """The run file."""
         return self.out / RUN_FILE
 
-    def run(self) -> Outcome:
-        """Run (or resume, or just read back a finished) protocol; returns the outcome.
-        A pile that cannot fit in memory is refused before anything is allocated or
-        written (:func:`diskpile.memory.check`)."""
+    @property
+    def stop_requested(self) -> bool:
+        """True once a stop signal has arrived (the run stops after this check)."""
+        return bool(self._stop)
+
+    def attach(self, observer: Observer) -> "Experiment":
+        """Add an observer of the loop (after those attached before); returns self."""
+        self.observers.append(observer)
+        return self
+
+    def run(self) -> Run:
+        """Run (or resume, or just read back a finished) protocol; returns the run file's
+        contents. A pile that cannot fit in memory is refused before anything is
+        allocated or written (:func:`diskpile.memory.check`)."""
         memory.check(self.cfg)
         self.out.mkdir(parents=True, exist_ok=True)
-        with _Lock(self.out):
+        with RunLock(self.out):
             remove_stale_temporaries(self.path)
             if self.path.exists():
                 old = load_run(self.path)
@@ -163,22 +243,29 @@ class Experiment:
                     raise RunError(f"{self.out}: holds a run of a different configuration; "
                                    "use another --out folder")
                 if old.status != "running":
-                    return Outcome(self.path, old)
+                    return old
                 self._resume(old)
             else:
                 self._fresh()
-            with _stop_on_signals() as stop:
-                self._loop(stop)
-            return Outcome(self.path, load_run(self.path))
+            with stop_on_signals() as stop:
+                self._stop = stop
+                self._loop()
+            return load_run(self.path)
+
+    def write(self, status: str):
+        """Write the run file: the stored stages, the diagnostics and, for status
+        "running", the current state (a checkpoint)."""
+        cur = self.engine.state() if status == "running" else None
+        diag = {k: np.asarray(v) for k, v in self.diag.items()}
+        write_run(self.path, status=status, config=self.toml, seed=self.cfg.seed,
+                  progress=self.progress.as_dict(), stages=self.stored, diagnostics=diag,
+                  current=cur, created=self.created)
 
     # -- set-up -------------------------------------------------------------------------
     def _fresh(self):
         cfg = self.cfg
         self.created = None
-        self.p = {"stage": self.stages[0], "layer": 0, "stage_t0": 0.0, "stage_step0": 0,
-                  "last_release": 0.0, "held_since": None, "g": cfg.gravity.g,
-                  "g0": cfg.gravity.g, "wall": 0.0, "stage_wall0": 0.0, "results": {},
-                  "last_checkpoint": 0}
+        self.progress = Progress(stage=self.stages[0], g=cfg.gravity.g, g0=cfg.gravity.g)
         self.stored = dict(self.carry)
         self.diag = {k: [] for k in DIAG_FIELDS + ("stage", "gravity")}
         if self.stages[0] == "deposit":
@@ -190,37 +277,37 @@ class Experiment:
                 self._place_lattice()
         else:
             self.engine = self._engine(self.start)
-            self.p.update(stage_t0=self.start.time, stage_step0=self.start.step)
+            self.progress.stage_t0 = self.start.time
+            self.progress.stage_step0 = self.start.step
 
     def _resume(self, old: Run):
         self.created = old.provenance.get("created")
-        self.p = old.progress
+        self.progress = Progress.from_dict(old.progress)
         self.stored = {k: (s.state, s.attrs) for k, s in old.stages.items()}
         self.diag = {k: list(v) for k, v in old.diagnostics.items()}
-        if self.p["stage"] == "deposit":
+        if self.progress.stage == "deposit":
             self.radii = draw_radii(self.cfg, np.random.default_rng([self.cfg.seed, 0]))
         self.engine = self._engine(old.current)
 
     def _gravity(self):
         """Gravity for the engine: g along -y, or (g_x, -g) once a shear load is on."""
-        gx = self.p.get("gx", 0.0)
-        return self.p["g"] if gx == 0.0 else (gx, -self.p["g"])
+        gx = self.progress.gx or 0.0
+        return self.progress.g if gx == 0.0 else (gx, -self.progress.g)
 
     def _engine(self, state: State) -> Engine:
         c = self.cfg
         engine = Engine(state, self.law, dt=c.integration.dt, gravity=self._gravity(),
                         skin=c.skin, skin_min=c.skin_min, threads=c.integration.threads)
-        if "point" in self.p:
+        if self.progress.point is not None:
             engine.set_external(self._point_forces(state.n))
         return engine
 
     def _point_forces(self, n: int) -> np.ndarray:
-        """(N, 2) the point load of ``self.p["point"]`` = [disk, F_x, F_y] [N]."""
-        disk, fx, fy = self.p["point"]
+        """(N, 2) the point load of ``progress.point`` = [disk, F_x, F_y] [N]."""
+        disk, fx, fy = self.progress.point
         out = np.zeros((n, 2))
         out[int(disk)] = fx, fy
         return out
-
 
     @property
     def n_layers(self) -> int:
@@ -229,7 +316,7 @@ class Experiment:
 
     def _release_layer(self):
         cfg, dep = self.cfg, self.cfg.deposition
-        k = self.p["layer"]
+        k = self.progress.layer
         radii = self.radii[k * dep.per_layer:(k + 1) * dep.per_layer]
         rng = np.random.default_rng([cfg.seed, 1, k])
         box = Box(cfg.box_width)
@@ -246,8 +333,8 @@ class Experiment:
         else:
             state = add_disks(s, pos, radii, areal)
         self.engine = self._engine(state)
-        self.p["layer"] = k + 1
-        self.p["last_release"] = t
+        self.progress.layer = k + 1
+        self.progress.last_release = t
 
     def _place_lattice(self):
         """The deposition of an ordered pile (``deposition.method`` "hex" or "square"):
@@ -257,8 +344,8 @@ class Experiment:
 
         box, pos, radius, _ = lattice.build(self.cfg)
         self.engine = self._engine(disks(box, pos, radius, self.cfg.particles.areal_density))
-        self.p["layer"] = 1
-        self.p["last_release"] = 0.0
+        self.progress.layer = 1
+        self.progress.last_release = 0.0
 
     def _lattice_info(self) -> dict:
         """The lattice's numbers for the deposit stage's results."""
@@ -269,155 +356,118 @@ class Experiment:
                 "lattice_period": geo.period}
 
     # -- the loop -----------------------------------------------------------------------
-    def _loop(self, stop: list):
-        """Step check by check until the protocol ends; ``stop`` (a list) receives the
-        number of a signal that asks to stop at the next check."""
+    def _loop(self):
+        """Step check by check until the protocol ends; a stop signal ends it after the
+        check it arrives in (and that check's checkpoint)."""
         every = self.cfg.relax.check_every
-        wall0 = time.perf_counter() - self.p["wall"]
-        bar = None
+        p = self.progress
+        wall0 = time.perf_counter() - p.wall
+        started = None
         try:
-            while self.p["stage"] is not None:
-                stage = self.p["stage"]
-                if bar is None:
-                    bar = self._bar(stage)
-                self.engine.step(every - self.engine.steps % every)
+            while p.stage is not None:
+                stage = p.stage
+                if started != stage:
+                    for obs in self.observers:
+                        obs.begin(self, stage)
+                    started = stage
+                self.engine.advance(every - self.engine.step % every)
                 state = self.engine.state()
                 d = diagnostics(state, self.law, self.engine.gravity)
                 self._record(d)
-                self.p["wall"] = time.perf_counter() - wall0
-                getattr(self, "_check_" + stage)(d, state)
-                self._update_bar(bar, stage, d)
-                if self.p["stage"] != stage:
-                    bar.close()
-                    bar = None
-                due = d.step - self.p["last_checkpoint"] >= self.cfg.output.checkpoint_every
-                if self.p["stage"] is not None and (due or stop):
-                    if due:      # a stop's checkpoint leaves the schedule as it was
-                        self.p["last_checkpoint"] = d.step
-                    self._write("running")
-                if stop and self.p["stage"] is not None:
-                    raise Interrupted(stop[0], self.path, d.step)
+                p.wall = time.perf_counter() - wall0
+                self._checks[type(BY_NAME[stage])](d, state, stage)
+                for obs in self.observers:
+                    obs.check(self, stage, d)
+                if p.stage != stage:
+                    for obs in self.observers:
+                        obs.end(self, stage)
+                if self._stop and p.stage is not None:
+                    raise Interrupted(self._stop[0], self.path, d.step)
         finally:
-            if bar is not None:
-                bar.close()
+            for obs in self.observers:
+                obs.close()
 
     def _record(self, d: Diagnostics):
         for k in DIAG_FIELDS:
             self.diag[k].append(getattr(d, k))
-        self.diag["stage"].append(STAGES.index(self.p["stage"]))
-        self.diag["gravity"].append(self.p["g"])
+        self.diag["stage"].append(STAGES.index(self.progress.stage))
+        self.diag["gravity"].append(self.progress.g)
 
-    def _since_release(self, d):
-        return d.time - self.p["last_release"]
-
-    def _check_deposit(self, d: Diagnostics, state: State):
+    def _check_deposit(self, d: Diagnostics, state: State, stage: str):
         dep = self.cfg.deposition
         if dep.method != "random":     # a lattice is one layer, placed whole: done
-            self._finish("deposit", "done", {"layers": 1, **self._lattice_info()})
+            self._finish(stage, "done", {"layers": 1, **self._lattice_info()})
             return
-        since = self._since_release(d)
+        since = d.time - self.progress.last_release
         settled = since >= dep.min_layer_time and (d.max_speed < dep.settle_speed
                                                     or since >= dep.max_layer_time)
         if not settled:
             return
-        if self.p["layer"] < self.n_layers:
+        if self.progress.layer < self.n_layers:
             self._release_layer()
         else:
-            self._finish("deposit", "done", {"layers": self.n_layers})
+            self._finish(stage, "done", {"layers": self.n_layers})
 
     def _check_rest(self, d: Diagnostics, state: State, stage: str):
-        rule = self.cfg.relax
+        rule, p = self.cfg.relax, self.progress
         crit = rest_criteria(state, rule)
         self.rest = crit
         if crit.satisfied(rule):
-            if self.p["held_since"] is None:
-                self.p["held_since"] = d.time
-            if d.time - self.p["held_since"] >= rule.hold_time:
+            if p.held_since is None:
+                p.held_since = d.time
+            if d.time - p.held_since >= rule.hold_time:
                 self._finish(stage, "at_rest", crit.as_dict())
                 return
         else:
-            self.p["held_since"] = None
-        if d.time - self.p["stage_t0"] > rule.max_time:
+            p.held_since = None
+        if d.time - p.stage_t0 > rule.max_time:
             self._finish(stage, "not_at_rest", crit.as_dict())
 
-    def _check_relax(self, d, state):
-        self._check_rest(d, state, "relax")
-
-    def _check_relax_after(self, d, state):
-        self._check_rest(d, state, "relax_after")
-
-    def _check_perturb(self, d: Diagnostics, state: State):
-        pert = self.cfg.perturb
-        g0 = self.p["g0"]
+    def _check_perturb(self, d: Diagnostics, state: State, stage: str):
+        pert, p = self.cfg.perturb, self.progress
+        g0 = p.g0
         if pert.case == "lateral":      # at once: the engine stretches the pile
             w0 = self.engine.box.width
             self.engine.strain_width(pert.strain)
-            self._finish("perturb", "done", {"strain": pert.strain, "width_before": w0,
-                                             "width_after": self.engine.box.width})
+            self._finish(stage, "done", {"strain": pert.strain, "width_before": w0,
+                                         "width_after": self.engine.box.width})
             return
         if pert.mode == "step" or pert.ramp_time == 0.0:
             frac = 1.0
         else:
-            frac = min(1.0, (d.time - self.p["stage_t0"]) / pert.ramp_time)
+            frac = min(1.0, (d.time - p.stage_t0) / pert.ramp_time)
         if pert.case == "gravity":
-            self.p["g"] = g0 * (1.0 + (pert.factor - 1.0) * frac)
+            p.g = g0 * (1.0 + (pert.factor - 1.0) * frac)
         elif pert.case == "shear":
-            self.p["gx"] = pert.shear * g0 * frac
+            p.gx = pert.shear * g0 * frac
         else:                           # a point force, in mean disk weights
             disk, fx, fy = point_load(state, pert, g0)
-            disk = self.p["point"][0] if "point" in self.p else disk
-            self.p["point"] = [disk, fx * frac, fy * frac]
+            disk = p.point[0] if p.point is not None else disk
+            p.point = [disk, fx * frac, fy * frac]
             self.engine.set_external(self._point_forces(state.n))
         self.engine.set_gravity(self._gravity())
         if frac >= 1.0:
-            self._finish("perturb", "done", {"gravity_before": g0, "gravity_after": self.p["g"]})
+            self._finish(stage, "done", {"gravity_before": g0, "gravity_after": p.g})
 
     def _finish(self, stage: str, status: str, info: dict):
-        s = self.engine.state()
-        attrs = {"status": status, "steps": s.step - self.p["stage_step0"],
-                 "sim_time": s.time - self.p["stage_t0"],
-                 "wall_time": self.p["wall"] - self.p["stage_wall0"], "gravity": self.p["g"],
-                 "n_disks": s.n, **info}
-        if self.p.get("gx", 0.0) != 0.0:
-            attrs["gravity_x"] = self.p["gx"]
-        if "point" in self.p:
-            attrs.update(point_disk=int(self.p["point"][0]), point_force_x=self.p["point"][1],
-                         point_force_y=self.p["point"][2])
-        self.p["results"][stage] = attrs
+        s, p = self.engine.state(), self.progress
+        attrs = {"status": status, "steps": s.step - p.stage_step0,
+                 "sim_time": s.time - p.stage_t0, "wall_time": p.wall - p.stage_wall0,
+                 "gravity": p.g, "n_disks": s.n, **info}
+        if (p.gx or 0.0) != 0.0:
+            attrs["gravity_x"] = p.gx
+        if p.point is not None:
+            attrs.update(point_disk=int(p.point[0]), point_force_x=p.point[1],
+                         point_force_y=p.point[2])
+        p.results[stage] = attrs
         if stage in STORED:
             self.stored[STORED[stage]] = (s, attrs)
-        nxt = STAGES.index(stage) + 1
         last = stage == self.stages[-1] or status == "not_at_rest"
-        self.p.update(stage=None if last else STAGES[nxt], stage_t0=s.time,
-                      stage_step0=s.step, held_since=None, stage_wall0=self.p["wall"],
-                      g0=self.p["g"])
+        p.stage = None if last else STAGES[STAGES.index(stage) + 1]
+        p.stage_t0, p.stage_step0, p.held_since = s.time, s.step, None
+        p.stage_wall0, p.g0 = p.wall, p.g
         if last:
-            self._write("not_at_rest" if status == "not_at_rest" else "complete")
-
-    def _write(self, status: str):
-        cur = self.engine.state() if status == "running" else None
-        diag = {k: np.asarray(v) for k, v in self.diag.items()}
-        write_run(self.path, status=status, config=self.toml, seed=self.cfg.seed,
-                  progress=self.p, stages=self.stored, diagnostics=diag, current=cur,
-                  created=self.created)
-
-    # -- progress -----------------------------------------------------------------------
-    def _bar(self, stage: str):
-        total = self.n_layers if stage == "deposit" else None
-        return tqdm(total=total, desc=f"{stage:>11}", unit="layer" if total else "check",
-                    disable=self.quiet, dynamic_ncols=True)
-
-    def _update_bar(self, bar, stage: str, d: Diagnostics):
-        if stage == "deposit":
-            bar.update(self.p["layer"] - bar.n)
-        else:
-            bar.update(1)
-        # a relaxation shows what the rest rule holds: the fastest force-carrying disk
-        rest = f", carrying max {self.rest.max_speed:.2e} m/s" \
-            if stage in ("relax", "relax_after") and self.rest is not None else ""
-        bar.set_postfix_str(f"t={d.time:.4f} s, {d.step / max(self.p['wall'], 1e-9):.3g} "
-                            f"steps/s, unbalanced {d.unbalanced:.2e}, KE {d.kinetic:.2e} J"
-                            + rest, refresh=False)
+            self.write("not_at_rest" if status == "not_at_rest" else "complete")
 
 
 def case_start(run_path) -> tuple[Run, dict]:
@@ -431,7 +481,7 @@ def case_start(run_path) -> tuple[Run, dict]:
 
 
 def run_case(cfg: RunConfig, out, start: State, carry: dict, quiet: bool = False,
-             lammps: dict | None = None, restart=None, point=None) -> Outcome:
+             lammps: dict | None = None, restart=None, point=None) -> Run:
     """Run (or reuse) the stages "perturb" and "relax_after" of ``cfg`` (its load case)
     from ``start`` into ``out``, the stages ``carry`` copied into the run file: natively,
     or with ``lammps`` (keyword arguments of :class:`diskpile.lammps.LammpsExperiment`) on

@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from . import contacts
 from .config import RelaxConfig
 from .state import State
 
@@ -54,29 +55,16 @@ class RestCriteria:
         return asdict(self)
 
 
-def contacts_per_disk(state: State) -> np.ndarray:
-    """(N,) number of force-carrying contacts of each disk, base included."""
-    c = state.contacts
-    carrying = c.fn > 0
-    pairs = state.neighbors.pairs[carrying]
-    k = np.bincount(pairs.ravel(), minlength=state.n)
-    return k + (c.fn_base > 0)
-
-
 def rest_criteria(state: State, rule: RelaxConfig = RelaxConfig()) -> RestCriteria:
     """Evaluate the rest criteria of a State (whose contacts are those of its last step)
     for ``rule`` (its ``rattler_contacts`` and ``max_speed``)."""
-    rattler_contacts = rule.rattler_contacts
-    c = state.contacts
-    k = contacts_per_disk(state)
-    rattler = k < rattler_contacts
+    k = contacts.contacts_per_disk(state)
+    rattler = k < rule.rattler_contacts
     carrying = ~rattler
     speed = np.hypot(state.vel[:, 0], state.vel[:, 1])
-    fmag = np.concatenate([np.hypot(c.fn, c.ft)[c.fn > 0],
-                           np.hypot(c.fn_base, c.ft_base)[c.fn_base > 0]])
+    fmag = contacts.contact_force_magnitudes(state)
     if carrying.any() and fmag.size:
-        net = np.hypot(state.force[carrying, 0], state.force[carrying, 1])
-        unbalanced = float(net.mean() / fmag.mean())
+        unbalanced = contacts.unbalanced(state, carrying)
         kin = 0.5 * (state.mass * speed**2 + state.inertia * state.omega**2)
         max_speed = float(speed[carrying].max())
         kinetic = float(kin[carrying].mean())

@@ -145,7 +145,7 @@ def add_disks(state: State, pos, radius, areal_density: float, vel=None) -> Stat
     """Append disks (at rest unless ``vel`` is given) to a State.
 
     The old disks keep their indices, and their contact springs survive: an
-    :class:`~diskpile.engine.Engine` built on the result rebuilds the neighbour list and
+    :class:`~diskpile.native.Engine` built on the result rebuilds the neighbour list and
     carries the springs over. Args as for :func:`disks`.
     """
     new = disks(state.box, pos, radius, areal_density, vel=vel)

@@ -46,7 +46,7 @@ from . import __version__
 from .analysis import Options
 from .config import ConfigError, RunConfig, override
 from .ensemble import RETRIES, elastic_piles, map_seeds, pile, plain, seed_folder, summarise
-from .io import atomic_write_text
+from .runfile import atomic_write_text
 
 __all__ = ["FILE_CSV", "FILE_JSON", "Point", "load", "parse_set", "plot", "points",
            "run_sweep", "table"]

@@ -75,10 +75,10 @@ import numpy as np
 
 from . import __version__, analysis, config
 from .analysis import Options, contact_changes
-from .engine import diagnostics
+from .diagnostics import diagnostics
 from .errors import DiskpileError
 from .frame import Frame
-from .io import Run, atomic_write_bytes, atomic_write_text, file_sha256, load_run
+from .runfile import Run, atomic_write_bytes, atomic_write_text, file_sha256, load_run
 from .measure import elastic, strain, stress
 from .theory import frozen
 
@@ -139,8 +139,8 @@ def sweep(run_path, out, factors, *, cycle: bool = True, options: Options = Opti
         unloaded = run_case(gravity_change(g, f), folder / "unload", before.state, carry,
                             quiet)
         reloaded = None
-        if cycle and unloaded.run.status == "complete":
-            st = unloaded.run.stages["after"]
+        if cycle and unloaded.status == "complete":
+            st = unloaded.stages["after"]
             reloaded = run_case(gravity_change(f * g, 1.0 / f), folder / "reload", st.state,
                                 carry | {"unloaded": (st.state, st.attrs)}, quiet)
         runs.append((f, unloaded.path, None if reloaded is None else reloaded.path))

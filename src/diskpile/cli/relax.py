@@ -28,7 +28,7 @@ def start_stage(args, stages, default):
     stored stage of ``args.run_file``."""
     from diskpile.cli.run import source_stage, with_threads
     from diskpile.config import loads
-    from diskpile.io import load_run
+    from diskpile.runfile import load_run
     from diskpile.protocol import Experiment
 
     src = load_run(args.run_file)

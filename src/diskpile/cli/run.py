@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:   # the library (numpy, h5py) loads when a command runs, not for --help
     from diskpile.config import RunConfig
-    from diskpile.io import Run
+    from diskpile.runfile import Run
 
 __all__ = ["add_arguments", "add_backend", "backend_options", "execute", "run",
            "with_threads"]
@@ -80,8 +80,8 @@ def execute(experiment) -> int:
     from diskpile.protocol import summary
 
     outcome = experiment.run()
-    print(summary(outcome.run))
-    return 1 if outcome.run.status == "not_at_rest" else 0
+    print(summary(outcome))
+    return 1 if outcome.status == "not_at_rest" else 0
 
 
 def run(args: argparse.Namespace) -> int:

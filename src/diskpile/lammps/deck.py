@@ -37,8 +37,8 @@ import numpy as np
 from ..config import RunConfig
 from ..deposit import draw_radii, release_positions
 from ..errors import DiskpileError
-from ..io import atomic_write_text
-from ..protocol import STORED
+from ..runfile import atomic_write_text
+from ..stages import BY_NAME, STORED, Deposit, Perturb, Relax, Stage
 from ..state import State
 
 DECK = "in.diskpile"
@@ -176,10 +176,11 @@ class Deck:
         else:
             first = self._write_start()
         body = [*self._header(first)]
-        for stage in self.stages:
-            body += getattr(self, "_" + stage)()
-            if stage in STORED:
-                body += self._store(stage)
+        render = {Deposit: self._deposit, Relax: self._rest, Perturb: self._perturb}
+        for stage in (BY_NAME[name] for name in self.stages):
+            body += render[type(stage)](stage)
+            if stage.stored is not None:
+                body += self._store(stage.name)
         body += ["label finish", 'print "@end"']
         return atomic_write_text(self.folder / DECK, "\n".join(body) + "\n")
 
@@ -286,7 +287,7 @@ class Deck:
     def _run(self, pre: bool = False) -> str:
         return f"run {self.every} pre {'yes' if pre else 'no'} post no"
 
-    def _deposit(self) -> list[str]:
+    def _deposit(self, stage: Stage) -> list[str]:
         dep = self.cfg.deposition
         n_min = _checks(dep.min_layer_time, self.every_time)
         n_max = max(1, _checks(dep.max_layer_time, self.every_time))
@@ -311,8 +312,8 @@ class Deck:
             'print "@stage deposit done $(step) $(time:%.17g) $(v_g:%.17g)"',
         ]
 
-    def _rest(self, stage: str) -> list[str]:
-        rule = self.cfg.relax
+    def _rest(self, stage: Stage) -> list[str]:
+        rule, stage = self.cfg.relax, stage.name
         n_hold = 1 + _checks(rule.hold_time, self.every_time)
         n_max = math.floor(rule.max_time / self.every_time + 1e-9)
         return [
@@ -332,13 +333,7 @@ class Deck:
             f'print "@stage {stage} ${{status}} $(step) $(time:%.17g) $(v_g:%.17g)"',
         ]
 
-    def _relax(self) -> list[str]:
-        return self._rest("relax")
-
-    def _relax_after(self) -> list[str]:
-        return self._rest("relax_after")
-
-    def _perturb(self) -> list[str]:
+    def _perturb(self, stage: Stage) -> list[str]:
         """The load case: gravity times ``factor`` (``fix grav``'s variable), an added
         horizontal gravity (``fix addforce`` of m g_x on every disk) or a point force
         (``fix addforce`` on the one disk of :attr:`point`); a lateral strain has no

@@ -7,7 +7,7 @@ disk (``fix wall/gran ... contacts``: flag, force x, force y). The contact dump
 p11``, both with ``cutoff radius``) gives, for each touching pair (a, b), the normal force,
 the tangential force on a and the branch x_a - x_b with the periodic image applied.
 
-What LAMMPS does not export is rebuilt: the neighbour list (:func:`diskpile.neighbors.build`
+What LAMMPS does not export is rebuilt: the neighbour list (:func:`diskpile.native.neighbors.build`
 on the folded positions), the tangential springs from the law itself,
 ``xi = -(ft + eta_t v_t) / kt`` (exact for sticking and sliding contacts, with v_t from the
 full-step velocities of the dump where LAMMPS used half-step ones), and the rotation
@@ -23,7 +23,7 @@ import numpy as np
 from ..box import Box
 from ..errors import DiskpileError
 from ..law import ContactLaw
-from ..neighbors import build
+from ..native.neighbors import build
 from ..state import ContactForces, Neighbors, State
 from .deck import ATOM_COLUMNS, CONTACT_COLUMNS
 
@@ -54,7 +54,7 @@ def read_dump(path) -> tuple[int, dict[str, np.ndarray]]:
 
 def _tangential_speed(vel, omega, radius, i, j, normal):
     """(C,) relative tangential speed of the contact points along t = (-n_y, n_x) [m/s],
-    as :func:`diskpile.kernel.pair_contact` computes it."""
+    as :func:`diskpile.native.contact.pair_contact` computes it."""
     nx, ny = normal[:, 0], normal[:, 1]
     w = omega[i] * radius[i] + omega[j] * radius[j]
     gx = vel[i, 0] - vel[j, 0] - w * ny

@@ -32,10 +32,10 @@ from tqdm import tqdm
 
 from .. import config as config_mod
 from ..config import RunConfig
-from ..errors import DiskpileError
-from ..io import atomic_write_text, load_run, write_run
-from ..protocol import (RUN_FILE, STAGES, STORED, Outcome, RunError, _Lock,
-                        checked_stages)
+from ..errors import DiskpileError, Interrupted
+from ..runfile import Run, atomic_write_text, load_run, write_run
+from ..runctl import RUN_FILE, RunError, RunLock, stop_on_signals
+from ..stages import STAGES, STORED, checked_stages
 from ..relax import rest_criteria
 from ..state import State
 from .deck import DECK, LOG, Deck
@@ -136,8 +136,9 @@ class LammpsExperiment:
         """The run file."""
         return self.out / RUN_FILE
 
-    def run(self) -> Outcome:
-        """Run the protocol on LAMMPS (or read back a finished run); returns the outcome.
+    def run(self) -> Run:
+        """Run the protocol on LAMMPS (or read back a finished run); returns the run
+        file's contents.
 
         Raises:
             LammpsError: LAMMPS missing, or it failed (naming the folder and its log).
@@ -145,7 +146,7 @@ class LammpsExperiment:
         """
         cmd = command_line(self.np, self.command)
         self.out.mkdir(parents=True, exist_ok=True)
-        with _Lock(self.out):
+        with RunLock(self.out):
             if self.path.exists():
                 old = load_run(self.path)
                 if not config_mod.same_config(old.config, self.cfg) or \
@@ -153,7 +154,7 @@ class LammpsExperiment:
                     raise RunError(f"{self.out}: holds a run of a different configuration "
                                    "or engine; use another --out folder")
                 if old.status != "running":
-                    return Outcome(self.path, old)
+                    return old
             done = self._resume_point()
             if done is None and self.restart_from is not None:
                 marks, diag = {}, {k: [] for k in DIAG_KEYS}
@@ -174,7 +175,7 @@ class LammpsExperiment:
             deck.write()
             self._execute(cmd + ["-in", DECK, "-log", LOG, "-nonbuf"], deck, marks, diag)
             self._store(cmd, marks, diag, deck)
-            return Outcome(self.path, load_run(self.path))
+            return load_run(self.path)
 
     def _load_attrs(self) -> dict:
         """The stage attributes of a shear or point load, as the native protocol sets
@@ -233,7 +234,7 @@ class LammpsExperiment:
         screen: collections.deque = collections.deque(maxlen=20)
         # wall times continue those of the stages already done
         done_wall = max((m["wall"] for m in marks.values()), default=0.0)
-        bar, wall0, ended = None, time.perf_counter() - done_wall, False
+        wall0 = time.perf_counter() - done_wall
         try:
             proc = subprocess.Popen(cmd, cwd=self.folder, stdout=subprocess.PIPE,
                                     stderr=subprocess.STDOUT, text=True, bufsize=1,
@@ -242,7 +243,29 @@ class LammpsExperiment:
             raise LammpsError(f"{self.folder}: cannot start LAMMPS ({cmd[0]}: "
                               f"{exc.strerror}): {INSTALL_HINT}") from None
         try:
+            with stop_on_signals() as stop:
+                self._follow(proc, deck, marks, diag, saved, screen, stop, wall0)
+            rc = proc.wait()
+        except BaseException:
+            os.killpg(proc.pid, signal.SIGTERM)
+            proc.wait()
+            raise
+        if rc != 0 or not self._ended:
+            raise LammpsError(f"LAMMPS failed in {self.folder} (exit status {rc}): "
+                              f"{_log_tail(self.folder, screen)}")
+
+    def _follow(self, proc, deck: Deck, marks: dict, diag: dict, saved: list, screen,
+                stop: list, wall0: float):
+        """Read LAMMPS's output line by line into ``marks``, ``diag`` and the progress
+        bar until it ends; a stop signal (``stop``, :func:`diskpile.runctl.stop_on_signals`)
+        raises :class:`~diskpile.errors.Interrupted` at the next line, the run resumable
+        from its last saved stage."""
+        bar, self._ended = None, False
+        try:
             for line in proc.stdout:
+                if stop:
+                    step = int(diag["step"][-1]) if diag["step"] else 0
+                    raise Interrupted(stop[0], self.folder / PROGRESS, step)
                 screen.append(line.rstrip())
                 word = line.split()
                 if not word or not word[0].startswith("@"):
@@ -276,18 +299,10 @@ class LammpsExperiment:
                     saved.append(word[1])
                     self._save_progress(marks, diag, saved)
                 elif word[0] == "@end":
-                    ended = True
-            rc = proc.wait()
-        except BaseException:
-            os.killpg(proc.pid, signal.SIGTERM)
-            proc.wait()
-            raise
+                    self._ended = True
         finally:
             if bar is not None:
                 bar.close()
-        if rc != 0 or not ended:
-            raise LammpsError(f"LAMMPS failed in {self.folder} (exit status {rc}): "
-                              f"{_log_tail(self.folder, screen)}")
 
     # -- the run file -------------------------------------------------------------------
     def _store(self, cmd: list[str], marks: dict, diag: dict, deck: Deck):

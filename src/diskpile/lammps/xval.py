@@ -15,7 +15,7 @@ import numpy as np
 
 from ..analysis import Options, analyse
 from ..config import RunConfig
-from ..io import Run, contact_list
+from ..runfile import Run, contact_list
 from ..protocol import Experiment
 from ..results import MEASURED, field
 from ..state import State
@@ -34,9 +34,9 @@ def run_both(cfg: RunConfig, start: State, out, np_: int = 1,
     on LAMMPS in ``out/lammps``; returns (native run, LAMMPS run)."""
     start = start.replace(neighbors=None, contacts=None)
     out = Path(out)
-    native = Experiment(cfg, out / "native", STAGES, start=start, quiet=True).run().run
+    native = Experiment(cfg, out / "native", STAGES, start=start, quiet=True).run()
     lammps = LammpsExperiment(cfg, out / "lammps", STAGES, start=start, np_=np_,
-                              command=command, quiet=True).run().run
+                              command=command, quiet=True).run()
     return native, lammps
 
 

@@ -21,7 +21,7 @@ from .. import __version__
 from ..analysis import FACTORS, Options, analyse, slices_csv, voigt_factors
 from ..config import loads
 from ..frame import Frame
-from ..io import Run, atomic_write_text, file_sha256, load_run
+from ..runfile import Run, atomic_write_text, file_sha256, load_run
 from ..results import PAPER  # the paper's numbers by results key, re-exported
 from .elastic import load as load_elastic
 from .elastic import sections as elastic_sections

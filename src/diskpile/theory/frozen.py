@@ -25,7 +25,7 @@ up; an added horizontal gravity ``dgx`` adds ``m_A dgx`` along x. Equilibrium is
 ``K dq = dF`` (contact forces ``-dW/dq`` plus the load vanish).
 
 A lateral strain ``e`` (the period W and every x scaled by 1 + e, the load case "lateral"
-of the engine, :meth:`diskpile.engine.Engine.strain_width`) is a prescribed affine part:
+of the engine, :meth:`diskpile.native.Engine.strain_width`) is a prescribed affine part:
 the displacement is ``u = e x e_x + u'`` with ``u'`` periodic, so every disk-disk contact
 gets ``Delta = Delta' + e b_x e_x`` (b = x_B - x_A, the minimum-image branch) and base
 contacts none (the flat base is stretched with the pile). The unknowns are then

@@ -1,4 +1,9 @@
-"""O(N) Verlet neighbour list from a cell list, periodic in x (and optionally y).
+"""The native engine's Verlet neighbour list: an O(N) cell-list build, periodic in x (and
+optionally y), and :class:`NeighborList`, the list's life cycle (skin sizing, rebuilds,
+springs carried over, the step loops' index and pair arrays).
+
+Room: neighbour search and list maintenance for the step loops; imports :mod:`.layout`
+and numba's wrappers.
 
 A pair (i, j), i < j, is listed when its centre distance is below ``r_i + r_j + skin``.
 The list is valid as long as no disk has moved more than skin/2 since the build; the engine
@@ -10,8 +15,16 @@ tangential-spring history is carried across rebuilds by merging on that key
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from . import layout
 from ._jit import jit
+
+#: the skin of a new neighbour list lasts about this many steps at the fastest disk's speed
+#: (a 495-disk list builds in ~10 steps' time, so builds then cost ~2 %)
+REBUILD_STEPS = 500
 
 
 @jit()
@@ -209,28 +222,69 @@ def carry_history(old_pairs, old_xi, new_pairs, n):
     return xi
 
 
-@jit()
-def disk_pair_index(pairs, n):
-    """CSR index of the pairs of each disk, in ascending pair order.
+class NeighborList:
+    """The Verlet list of a running engine and the arrays the step loops take from it.
 
-    Returns:
-        (start (N+1,), entries (2P,)) where entries[start[k]:start[k+1]] are the pair
-        indices touching disk k, encoded as ``p`` when k is the pair's i and ``-p - 1`` when
-        k is its j.
+    Args:
+        radius, mass: (N,) the disks' radii [m] and masses [kg] (the list keeps them).
+        law: (8,) the contact law's parameter vector (the pairs' dashpots).
+        width, height: the periods [m] (height 0: a base at y = 0).
+        skin_max, skin_min: the largest and smallest skin [m]; each build sizes the skin
+            to the fastest disk, ``2 * REBUILD_STEPS * v_max * dt`` within them.
+
+    Attributes:
+        pairs, shift: (P, 2) int64, the listed pairs (i < j, sorted) and their images.
+        ref: (N, 2) the positions [m] at the last build; skin: its skin [m].
+        prs: the :class:`~diskpile.native.layout.PairState` (springs, forces, images).
+        idx: the :class:`~diskpile.native.layout.PairIndex` for ``nchunk`` threads.
     """
-    start = np.zeros(n + 1, np.int64)
-    for p in range(pairs.shape[0]):
-        start[pairs[p, 0] + 1] += 1
-        start[pairs[p, 1] + 1] += 1
-    for k in range(n):
-        start[k + 1] += start[k]
-    fill = start[:-1].copy()
-    entries = np.empty(2 * pairs.shape[0], np.int64)
-    for p in range(pairs.shape[0]):
-        i = pairs[p, 0]
-        j = pairs[p, 1]
-        entries[fill[i]] = p
-        fill[i] += 1
-        entries[fill[j]] = -p - 1
-        fill[j] += 1
-    return start, entries
+
+    def __init__(self, radius, mass, law, width: float, height: float, skin_max: float,
+                 skin_min: float):
+        self.radius, self.mass, self.law = radius, mass, law
+        self.width, self.height = float(width), float(height)
+        self.skin_max, self.skin_min = float(skin_max), float(skin_min)
+        self.pairs = self.shift = self.ref = self.prs = self.idx = None
+        self.skin = self.skin_max
+
+    def sized_skin(self, vel, dt: float) -> float:
+        """The skin [m] for a list built now, for velocities ``vel`` (N, 2) [m/s] and time
+        step ``dt`` [s]."""
+        vmax = float(np.sqrt(np.max(vel[:, 0]**2 + vel[:, 1]**2, initial=0.0)))
+        want = 2.0 * REBUILD_STEPS * vmax * dt
+        return float(min(self.skin_max, max(self.skin_min, want))) if math.isfinite(want) \
+            else self.skin_max
+
+    def restore(self, pairs, shift, xi, fn, ft, ref, skin: float, nchunk: int):
+        """Take a saved list as it is (a State's, so that a run continues bit for bit)."""
+        self.skin = float(skin)
+        self.pairs, self.shift = pairs.copy(), shift.copy()
+        self.set_pairs(xi, fn, ft)
+        self.ref = ref.copy()
+        self.index(nchunk)
+
+    def rebuild(self, pos, image, vel, dt: float, nchunk: int, skin: float | None = None,
+                carry=None):
+        """Fold the positions ``pos`` (N, 2) [m] into the box (``image`` counts updated in
+        place) and list the pairs anew, carrying the springs of the pairs listed before
+        (or of ``carry`` = (pairs, springs), an older list's) (``skin`` [m]: default
+        :meth:`sized_skin`)."""
+        self.skin = self.sized_skin(vel, dt) if skin is None else skin
+        fold(pos, image, self.width, self.height)
+        pairs, shift = build(pos, self.radius, self.width, self.height, self.skin)
+        if carry is None and self.pairs is not None:
+            carry = self.pairs, self.prs.xi
+        xi = np.zeros(len(pairs)) if carry is None else \
+            carry_history(carry[0], carry[1], pairs, len(self.radius))
+        self.pairs, self.shift = pairs, shift
+        self.set_pairs(xi)
+        self.ref = pos.copy()
+        self.index(nchunk)
+
+    def set_pairs(self, xi, fn=0.0, ft=0.0):
+        """The pair arrays of the current list: springs ``xi`` [m], forces [N] or zero."""
+        self.prs = layout.pair_state(xi, self.shift, self.width, self.height, fn, ft)
+
+    def index(self, nchunk: int):
+        """The step loops' index of the current list for ``nchunk`` threads."""
+        self.idx = layout.index(self.pairs, self.radius, self.mass, self.law, nchunk)
