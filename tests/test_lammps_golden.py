@@ -193,20 +193,28 @@ def test_dumps_obey_the_contact_law_and_balance(raw):
 
 
 def test_state_carries_the_dumped_contacts(raw):
-    """to_state's contacts are the dump's: the same normal forces and tangential
-    magnitudes, on the same pairs; the base forces per disk."""
+    """to_state's contacts are the dump's, in the State's conventions (n from i to j,
+    ft along t = (-n_y, n_x) on i): the same force on each pair's first atom; the base
+    forces per disk."""
     a, c = raw
     s = gen.dumped_state()
     nb, cf = s.neighbors, s.contacts
     touching = cf.fn > 0
+    i, j = nb.pairs[touching].T
+    sep = s.pos[j] + nb.shift[touching] * [s.box.width, 0.0] - s.pos[i]
+    n = sep / np.hypot(*sep.T)[:, None]
+    on_i = -cf.fn[touching, None] * n + cf.ft[touching, None] * np.stack([-n[:, 1], n[:, 0]], 1)
+    got = {(int(p), int(q)): f for p, q, f in zip(i, j, on_i)}
+    d = np.stack([c["c_pl[4]"], c["c_pl[5]"]], axis=1)
+    on_first = c["c_pl[1]"][:, None] * d / np.hypot(*d.T)[:, None] + np.stack(
+        [c["c_pl[2]"], c["c_pl[3]"]], axis=1)
     first, second = c["c_pi[1]"].astype(int) - 1, c["c_pi[2]"].astype(int) - 1
-    got = {(int(p), int(q)): (fn, abs(ft)) for (p, q), fn, ft in
-           zip(nb.pairs[touching], cf.fn[touching], cf.ft[touching])}
-    want = {(int(min(p, q)), int(max(p, q))): (fn, np.hypot(tx, ty)) for p, q, fn, tx, ty in
-            zip(first, second, c["c_pl[1]"], c["c_pl[2]"], c["c_pl[3]"])}
+    want = {(int(min(p, q)), int(max(p, q))): f if p < q else -f
+            for p, q, f in zip(first, second, on_first)}
     assert got.keys() == want.keys()
+    scale = np.abs(c["c_pl[1]"]).max()
     for k in want:
-        np.testing.assert_allclose(got[k], want[k], rtol=1e-12, atol=0, err_msg=str(k))
+        np.testing.assert_allclose(got[k], want[k], rtol=0, atol=1e-12 * scale, err_msg=str(k))
     on = a["f_base[1]"] == 1
     assert np.array_equal(cf.fn_base, np.where(on, a["f_base[3]"], 0.0))
     assert np.array_equal(cf.ft_base, np.where(on, a["f_base[2]"], 0.0))
