@@ -270,7 +270,16 @@ def _cut_at_row(text):
     return "".join(text.splitlines(keepends=True)[:-5])
 
 
-DAMAGE = {"cut_mid_row": _cut_mid_row, "bad_number": _bad_number,
+def _nan_value(text):
+    """The last value of the first row made NaN (a blown-up run's dump)."""
+    lines, head = _rows(text)
+    row = lines[head].split()
+    lines[head] = " ".join([*row[:-1], "nan"]) + "\n"
+    return "".join(lines)
+
+
+DAMAGE = {"cut_mid_row": _cut_mid_row, "cut_at_row": _cut_at_row, "nan": _nan_value,
+          "bad_number": _bad_number,
           "no_timestep": _no_timestep, "empty": lambda text: "",
           "binary": lambda text: "\x00\x9f\x92\x96 garbage\n"}
 
@@ -323,13 +332,3 @@ def test_inconsistent_dumps_are_refused(which, damage, tmp_path):
         _to_state(atoms, contacts)
     _refused(e, atoms if which == "atoms" else contacts)
 
-
-@pytest.mark.xfail(strict=True, reason="dump.read_dump does not compare the rows with the "
-                   "header's NUMBER OF ATOMS / ENTRIES: a dump cut at a row boundary is "
-                   "read (contacts: silently fewer; atoms: to_state raises IndexError)")
-@pytest.mark.parametrize("which", ["atoms", "contacts"])
-def test_dump_cut_at_a_row_boundary_is_refused(which, tmp_path):
-    atoms, contacts = _damaged(tmp_path, which, _cut_at_row)
-    with pytest.raises(DumpError) as e:
-        _to_state(atoms, contacts)
-    _refused(e, atoms if which == "atoms" else contacts)

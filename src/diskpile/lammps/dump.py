@@ -45,10 +45,18 @@ def read_dump(path) -> tuple[int, dict[str, np.ndarray]]:
         head = next(k for k, ln in enumerate(lines)
                     if ln.startswith(("ITEM: ATOMS", "ITEM: ENTRIES")))
         names = lines[head].split()[2:]
+        count = int(lines[lines.index("ITEM: NUMBER OF ATOMS" if lines[head].startswith(
+            "ITEM: ATOMS") else "ITEM: NUMBER OF ENTRIES") + 1])
         rows = [ln.split() for ln in lines[head + 1:] if ln.strip()]
         data = np.array(rows, dtype=np.float64).reshape(len(rows), len(names))
     except (OSError, ValueError, IndexError, StopIteration) as exc:
         raise DumpError(f"{path}: not a readable LAMMPS dump ({type(exc).__name__})") from None
+    if len(rows) != count:
+        raise DumpError(f"{path}: {len(rows)} rows where the header says {count} (a cut "
+                        "or damaged dump)")
+    if not np.isfinite(data).all():
+        bad = int(np.argmin(np.isfinite(data).all(axis=1)))
+        raise DumpError(f"{path}: a non-finite value in row {bad + 1}")
     return step, {name: data[:, k] for k, name in enumerate(names)}
 
 
