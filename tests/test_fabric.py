@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 from diskpile.frame import Frame
+from diskpile.contacts import near_pairs
+from diskpile.measure import coordination as co
 from diskpile.measure import fabric as fb
 from diskpile.measure.tessellation import Tessellation
 
@@ -163,13 +165,13 @@ def test_gap_tolerance_counts():
     pos = np.stack([x + width * np.array([0, 1, -1, 0, 2, 0]), y], axis=1)
     frame = Frame.from_arrays(width, pos, radius, np.full(6, 1e-4), [], [],
                               np.zeros((0, 2)), [], [], 9.81)
-    i, j, gap = fb.near_pairs(frame, 0.1 * D)
+    i, j, gap = near_pairs(frame.pos, frame.radius, frame.width, 0.1 * D)
     order = np.argsort(gap)
     np.testing.assert_allclose(gap[order] / D, [0.0, 0.005, 0.012, 0.015, 0.035],
                                atol=1e-12)
     pairs = {(int(a), int(b)) for a, b in zip(i, j)}
     assert pairs == {(0, 1), (1, 2), (0, 5), (2, 3), (3, 4)}
-    out = fb.gap_coordination(frame, (0.0, 0.01, 0.02, 0.05))
+    out = co.gap_coordination(frame, (0.0, 0.01, 0.02, 0.05))
     assert [g.n_pairs for g in out] == [1, 2, 4, 5]
     assert [g.n_base for g in out] == [3, 4, 4, 5]
     assert [g.gap_tol_m for g in out] == pytest.approx([0, 0.01 * D, 0.02 * D, 0.05 * D])
@@ -189,7 +191,7 @@ def test_force_network_ignores_zero_force():
     fn[:4] = 0.0
     f2 = Frame.from_arrays(frame.width, frame.pos, frame.radius, frame.mass, frame.i,
                            frame.j, frame.normal, fn, frame.ft, 9.81)
-    assert fb.force_coordination(f2).n_pairs == fb.force_coordination(frame).n_pairs - 4
+    assert co.force_coordination(f2).n_pairs == co.force_coordination(frame).n_pairs - 4
     assert fb.contact_histogram(f2).n == fb.contact_histogram(frame).n - 8
 
 

@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import contacts
 from .config import RunConfig, loads
 from .frame import Frame
 from .runfile import Run, load_run
@@ -37,9 +38,6 @@ from .measure import elastic, fabric, profiles, strain, stress
 from .measure.tessellation import Tessellation
 from .results import MEAN_FIELD, MEAN_FIELD_CONSTANTS, PAIRED, PAIRED_TAIL, PREDICTED
 from .theory import fluctuation, frozen, moduli
-
-#: sliding: |ft| at least this fraction of mu fn
-SLIDING = 1.0 - 1e-3
 
 
 @dataclass(frozen=True)
@@ -329,10 +327,10 @@ def contact_changes(before: Frame, after: Frame, mu: float, mu_base: float) -> d
         return set(zip(fr.i.tolist(), fr.j.tolist()))
 
     kb, ka = keys(before), keys(after)
-    cap = np.where(after.base, mu_base, mu) * after.fn
     return {"contacts_before": len(kb), "contacts_after": len(ka),
             "opened": len(kb - ka), "closed": len(ka - kb),
-            "sliding_after": int(np.sum((after.fn > 0) & (np.abs(after.ft) >= SLIDING * cap)))}
+            "sliding_after": int(np.sum(contacts.sliding(after.fn, after.ft, after.base, mu,
+                                                         mu_base)))}
 
 
 def frames(run: Run | str | Path) -> tuple[RunConfig, Frame, Frame]:

@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, analysis, config
+from . import __version__, analysis, config, contacts
 from .analysis import Options, contact_changes
 from .frame import Frame
 from .runfile import atomic_write_text, file_sha256, load_run
@@ -209,7 +209,7 @@ def _case_facts(before: Frame, after: Frame, law, options: Options) -> dict:
 
     def base_at_limit(fr):
         b = fr.base & (fr.fn > 0)
-        return int(np.sum(b & (np.abs(fr.ft) >= analysis.SLIDING * law.mu_base * fr.fn)))
+        return int(np.sum(b & contacts.at_coulomb_limit(fr.fn, fr.ft, law.mu_base)))
 
     return ch | {"changed_fraction": changed / ch["contacts_before"],
                  "base_at_coulomb_limit_before": base_at_limit(before),
@@ -414,7 +414,8 @@ def run_ensemble(out, seeds, jobs: int = 1, options: Options = Options(), *,
     ``out/elastic.md``: for each of :data:`COLUMNS` and the fabric, {key: {mean, std,
     sem, n, err_rms}} (:func:`diskpile.ensemble.summarise`), with ``seeds``, ``excluded``
     ({seed: why}) and ``piles`` ({seed: tensor})."""
-    from .ensemble import elastic_piles, map_seeds, plain, seed_folder, summarise
+    from .ensemble import elastic_piles, map_seeds, seed_folder, summarise
+    from .results import plain
 
     tasks = {s: (seed_folder(out, s) / "run.h5", seed_folder(out, s) / "elastic", options,
                  shear, strain) for s in seeds}

@@ -60,10 +60,16 @@ class Box:
     def min_image(self, dr: np.ndarray) -> np.ndarray:
         """Minimum-image separation vectors (..., 2) [m]."""
         dr = np.array(dr, dtype=np.float64)
-        dr[..., 0] -= self.width * np.round(dr[..., 0] / self.width)
+        dr[..., 0] = self.min_image_x(dr[..., 0])
         if self.periodic_y:
             dr[..., 1] -= self.height * np.round(dr[..., 1] / self.height)
         return dr
+
+    def min_image_x(self, dx: np.ndarray) -> np.ndarray:
+        """Minimum-image x separations (...) [m] (the x part of :meth:`min_image`)."""
+        dx = np.array(dx, dtype=np.float64)
+        dx -= self.width * np.round(dx / self.width)
+        return dx
 
     def unwrap(self, pos: np.ndarray, image: np.ndarray) -> np.ndarray:
         """Unwrapped positions (N, 2) [m] from folded ``pos`` and integer ``image``."""

@@ -1,6 +1,7 @@
 """Contact geometry and contact states of a State, in one place for every caller: the
 overlaps of the listed pairs and of the base, the force-carrying contacts per disk, the
-Coulomb-limit test and the unbalanced-force ratio.
+Coulomb-limit test, the unbalanced-force ratio, and the periodic search for near pairs
+(the one outside the engine's own Verlet list).
 
 Room: NumPy functions of a :class:`~diskpile.state.State` or of contact arrays; imports
 only ``state``. The engine's kernels have their own per-contact arithmetic
@@ -24,7 +25,13 @@ def at_coulomb_limit(fn, ft, mu) -> np.ndarray:
     force ``ft`` [N] at the Coulomb cap ``mu`` fn (``mu`` [-] a number or per contact)
     within :data:`SLIDING`."""
     fn = np.asarray(fn)
-    return (fn > 0) & (np.abs(ft) >= SLIDING * np.asarray(mu) * fn)
+    return (fn > 0) & (np.abs(ft) >= SLIDING * (np.asarray(mu) * fn))
+
+
+def sliding(fn, ft, base, mu: float, mu_base: float) -> np.ndarray:
+    """:func:`at_coulomb_limit` of contacts (C,) with friction ``mu`` between disks and
+    ``mu_base`` where ``base`` (C,) bool is True (a Frame's ``fn``, ``ft``, ``base``)."""
+    return at_coulomb_limit(fn, ft, np.where(base, mu_base, mu))
 
 
 def overlaps(state: State) -> tuple[np.ndarray, np.ndarray]:
@@ -66,3 +73,50 @@ def unbalanced(state: State, disks: np.ndarray | None = None) -> float:
     if not net.size or not fmag.size or not np.mean(fmag) > 0:
         return float("nan")
     return float(np.mean(net) / np.mean(fmag))
+
+
+def near_pairs(pos: np.ndarray, radius: np.ndarray, width: float, max_gap: float):
+    """Disk pairs whose surface gap is at most ``max_gap`` (nearest periodic image in x).
+
+    Candidates come from a ``scipy.spatial.cKDTree`` of the centres folded into [0, W),
+    queried against their periodic images.
+
+    Args:
+        pos: (N, 2) disk centres [m]; radius: (N,) radii [m]; width: the x period [m].
+        max_gap: largest gap [m] to keep (may be negative).
+
+    Returns:
+        (i, j, gap): the pairs (P,) int64, each once (i < j, or i == j for a disk near its
+        own image in a box narrower than about two diameters), and their gaps
+        ``|x_j + s W - x_i| - a_i - a_j`` (P,) [m].
+    """
+    from scipy.spatial import cKDTree
+
+    w = width
+    xy = np.stack([np.mod(pos[:, 0], w), pos[:, 1]], axis=1)
+    a = radius
+    cutoff = 2 * a.max() + max(max_gap, 0.0)
+    tree = cKDTree(xy)
+    ncol = int(np.ceil(cutoff / w))
+    out_i, out_j, out_g = [], [], []
+    for s in range(0, ncol + 1):
+        image = cKDTree(xy + [s * w, 0.0])
+        sdm = tree.sparse_distance_matrix(image, cutoff, output_type="ndarray")
+        ii, jj = sdm["i"].astype(np.int64), sdm["j"].astype(np.int64)
+        # sparse_distance_matrix drops zero distances; none occur for distinct disks
+        d = np.hypot(*(xy[jj] + [s * w, 0.0] - xy[ii]).T)
+        sel = (ii < jj) if s == 0 else np.ones(len(ii), bool)
+        g = d - a[ii] - a[jj]
+        sel &= g <= max_gap
+        out_i.append(ii[sel])
+        out_j.append(jj[sel])
+        out_g.append(g[sel])
+    i, j, g = (np.concatenate(v) for v in (out_i, out_j, out_g))
+    # a pair can be near at two shifts only in a box narrower than ~2 cutoffs: keep the
+    # smallest gap per pair
+    lo, hi = np.minimum(i, j), np.maximum(i, j)
+    order = np.lexsort((g, hi, lo))
+    lo, hi, g = lo[order], hi[order], g[order]
+    first = np.ones(len(lo), bool)
+    first[1:] = (lo[1:] != lo[:-1]) | (hi[1:] != hi[:-1])
+    return lo[first], hi[first], g[first]

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .box import Box
 from .config import ConfigError, RunConfig
 
 #: random tries per disk before the release band is declared too crowded
@@ -42,6 +43,7 @@ def release_positions(radii: np.ndarray, floor: float, width: float, band: float
         ConfigError: naming ``deposition.band_dmax`` when the band is too crowded.
     """
     placed, prad = [], []
+    box = Box(width)
     out = np.empty((len(radii), 2))
     for k, r in enumerate(radii):
         if band < 2 * r:
@@ -53,8 +55,7 @@ def release_positions(radii: np.ndarray, floor: float, width: float, band: float
             x = rng.uniform(0.0, width)
             y = rng.uniform(floor + r, floor + band - r)
             if len(pts):
-                dx = pts[:, 0] - x
-                dx -= width * np.round(dx / width)
+                dx = box.min_image_x(pts[:, 0] - x)
                 if np.any(dx**2 + (pts[:, 1] - y)**2 < (rr + r)**2):
                     continue
             break

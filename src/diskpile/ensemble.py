@@ -25,7 +25,7 @@ from .analysis import FACTORS, Options, slices_csv
 from .config import RunConfig
 from .errors import DiskpileError
 from .runfile import atomic_write_text
-from .results import HEADLINE, paper_value
+from .results import HEADLINE, paper_value, plain
 
 __all__ = ["MAIN_KEYS", "RETRIES", "binned_rows", "elastic_piles", "mean_results",
            "mean_sem", "delta", "map_seeds", "paper_value", "pile", "pooled", "run_ensemble",
@@ -81,23 +81,6 @@ def pile(cfg: RunConfig, folder: Path, options: Options = Options(), quiet: bool
 def _is_number(v) -> bool:
     return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(
         v, (bool, np.bool_))
-
-
-def plain(v):
-    """A JSON-ready copy (NumPy scalars and arrays to Python)."""
-    if isinstance(v, dict):
-        return {str(k): plain(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [plain(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return plain(v.tolist())
-    if isinstance(v, (np.bool_,)):
-        return bool(v)
-    if isinstance(v, np.integer):
-        return int(v)
-    if isinstance(v, np.floating):
-        return float(v)
-    return v
 
 
 def elastic_piles(piles: dict[int, dict]) -> tuple[list[dict], dict[str, str]]:

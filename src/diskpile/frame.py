@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .box import Box
+from .contacts import near_pairs
 from .errors import DiskpileError
 from .state import State
 
@@ -57,6 +59,11 @@ class Frame:
         return len(self.radius)
 
     @property
+    def box(self) -> Box:
+        """The frame's :class:`~diskpile.box.Box`: periodic in x, a base at y = 0."""
+        return Box(self.width)
+
+    @property
     def tangent(self) -> np.ndarray:
         """(C, 2) contact tangents t = (-n_y, n_x)."""
         return np.stack([-self.normal[:, 1], self.normal[:, 0]], axis=1)
@@ -76,8 +83,7 @@ class Frame:
         """(C, 2) x_j - x_i with the periodic image applied [m]; for the base the mirror
         image (0, -2 y_i)."""
         jj = np.where(self.base, self.i, self.j)
-        d = self.pos[jj] - self.pos[self.i]
-        d[:, 0] -= self.width * np.round(d[:, 0] / self.width)
+        d = self.box.min_image(self.pos[jj] - self.pos[self.i])
         d[self.base] = np.stack([np.zeros(self.base.sum()),
                                  -2 * self.pos[self.i[self.base], 1]], axis=1)
         return d
@@ -201,18 +207,9 @@ def _array(name, value, cols: int | None = None, integer: bool = False) -> np.nd
 def _worst_overlap(width: float, pos: np.ndarray, radius: np.ndarray):
     """(a, b, overlap / smaller radius) of the most overlapping pair of disks (periodic in
     x), listed as a contact or not; (-1, -1, 0.0) when no two disks overlap."""
-    from scipy.spatial import cKDTree
-
-    reach = 2 * radius.max()
-    y = pos[:, 1] - pos[:, 1].min()
-    tree = cKDTree(np.stack([np.mod(pos[:, 0], width), y], axis=1),
-                   boxsize=[width, y.max() + 2 * reach + 1.0])
-    pairs = tree.query_pairs(min(reach, width / 2), output_type="ndarray")
-    if not len(pairs):
+    a, b, gap = near_pairs(pos, radius, width, 0.0)
+    if not len(a):
         return -1, -1, 0.0
-    a, b = pairs.T
-    d = pos[b] - pos[a]
-    d[:, 0] -= width * np.round(d[:, 0] / width)
-    frac = (radius[a] + radius[b] - np.hypot(*d.T)) / np.minimum(radius[a], radius[b])
+    frac = -gap / np.minimum(radius[a], radius[b])
     k = int(np.argmax(frac))
     return int(a[k]), int(b[k]), float(frac[k])

@@ -158,8 +158,7 @@ def measure(run_path, paths: list, options: Options = Options(), tensor: dict | 
         attrs = run.stages["after"].attrs
         k = int(attrs["point_disk"])
         fx, fy = float(attrs["point_force_x"]), float(attrs["point_force_y"])
-        dx = before.pos[:, 0] - before.pos[k, 0]
-        dx -= width * np.round(dx / width)
+        dx = before.box.min_image_x(before.pos[:, 0] - before.pos[k, 0])
         dx = np.where(dx >= 0.5 * width, dx - width, dx)
         on = (base0 > 0) | (_base_forces(after) > 0)
         x, t, edges_w = profile(dx[on], (_base_forces(after) - base0)[on], -fy, width, bw)
@@ -325,7 +324,8 @@ def run_ensemble(out, seeds, jobs: int = 1, options: Options = Options(), positi
     layers recomputed with the ensemble's mean nu, mean tensor (``out/elastic.json``,
     where present), mean height and width) into ``out/point_load.json`` and
     ``out/point_load.png``."""
-    from .ensemble import elastic_piles, map_seeds, plain, seed_folder
+    from .ensemble import elastic_piles, map_seeds, seed_folder
+    from .results import plain
 
     tasks = {s: (seed_folder(out, s) / "run.h5", seed_folder(out, s) / "point_load", options,
                  positions, force, seed_folder(out, s) / "elastic" / "elastic.json")

@@ -23,6 +23,8 @@ import math
 from dataclasses import dataclass, replace
 from numbers import Real
 
+import numpy as np
+
 from .errors import DiskpileError
 
 __all__ = ["ENSEMBLE", "ENTRY", "FIELDS", "GROUPS", "HEADLINE", "LADDER", "MEAN_FIELD",
@@ -66,6 +68,26 @@ GROUPS = {
 _JACKKNIFE = "delete-one jackknife over columns of the pile"
 _PAIRED = "paired delete-one jackknife (the same column left out of the DEM and the prediction)"
 
+
+
+def plain(value):
+    """A JSON-ready copy of ``value``: NumPy scalars and arrays to Python numbers and
+    lists, dict keys to str, records with an ``as_dict`` to their dict."""
+    if isinstance(value, dict):
+        return {str(k): plain(x) for k, x in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [plain(x) for x in value]
+    if isinstance(value, np.ndarray):
+        return plain(value.tolist())
+    if hasattr(value, "as_dict"):
+        return value.as_dict()
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating):
+        return float(value)
+    return value
 
 @dataclass(frozen=True)
 class Field:

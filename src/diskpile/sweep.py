@@ -45,7 +45,8 @@ from typing import Any
 from . import __version__
 from .analysis import Options
 from .config import ConfigError, RunConfig, override
-from .ensemble import RETRIES, elastic_piles, map_seeds, pile, plain, seed_folder, summarise
+from .ensemble import RETRIES, elastic_piles, map_seeds, pile, seed_folder, summarise
+from .results import plain
 from .runfile import atomic_write_text
 
 __all__ = ["FILE_CSV", "FILE_JSON", "Point", "load", "parse_set", "plot", "points",

@@ -73,7 +73,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, analysis, config
+from . import __version__, analysis, config, contacts
 from .analysis import Options, contact_changes
 from .diagnostics import diagnostics
 from .errors import DiskpileError
@@ -195,8 +195,7 @@ def _where(before: Frame, after: Frame, law, geo) -> dict:
     |ft| / (mu fn) (``_mobilised``); NaN where there are none."""
     kb, ka = _keys(before), _keys(after)
     opened = np.array([k not in ka for k in kb], bool)
-    cap = np.where(after.base, law.mu_base, law.mu) * after.fn
-    at_cap = (after.fn > 0) & (np.abs(after.ft) >= analysis.SLIDING * cap)
+    at_cap = contacts.sliding(after.fn, after.ft, after.base, law.mu, law.mu_base)
     sliding = np.zeros(len(before.i), bool)
     for k, n in ka.items():
         if at_cap[n] and k in kb:
@@ -549,7 +548,8 @@ def run_ensemble(out, seeds, jobs: int = 1, options: Options = Options(),
     ``piles``: {seed: sweep}) and the figures ``out/<name>.png`` and
     ``out/<name>_contacts.png`` (the first pile's map); ``incremental_reload`` as
     :func:`measure`."""
-    from .ensemble import map_seeds, plain, seed_folder
+    from .ensemble import map_seeds, seed_folder
+    from .results import plain
 
     fs = check_factors(factors)
     name = folder_name(mode)
@@ -586,8 +586,7 @@ def contact_map(run_path, unload_path, folder: Path, step: float = INCREMENTAL_S
     law = cfg.contact_law()
     after = _frame(load_run(unload_path), "after")
     kb, ka = _keys(before), _keys(after)
-    cap = np.where(after.base, law.mu_base, law.mu) * after.fn
-    at_cap = (after.fn > 0) & (np.abs(after.ft) >= analysis.SLIDING * cap)
+    at_cap = contacts.sliding(after.fn, after.ft, after.base, law.mu, law.mu_base)
     f = after.gravity / before.gravity
     panels = [(f"DEM, {100 * (1 - f):.3g} % unloading", {
         "opened": (before, np.array([k not in ka for k in kb], bool)),

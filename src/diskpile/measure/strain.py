@@ -40,6 +40,7 @@ import numpy as np
 
 from ..errors import DiskpileError
 from ..frame import Frame
+from . import packing
 from .tessellation import Tessellation
 
 METHODS = ("delaunay", "voronoi", "paper")
@@ -205,7 +206,7 @@ def area_fraction(tess: Tessellation, radius: np.ndarray) -> float:
     """
     radius = np.asarray(radius, float)
     top = np.sum(tess.top_length * (tess.pos[:, 1] + radius)) / tess.top_length.sum()
-    return float(np.pi * np.sum(radius ** 2) / (tess.width * top))
+    return packing.area_fraction(radius, tess.width, top)
 
 
 @dataclass(frozen=True)

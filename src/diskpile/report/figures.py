@@ -11,7 +11,7 @@ Heights are in D_max, stresses in m g / l and moduli in the same unit (see
 
 from __future__ import annotations
 
-import os
+import io
 from pathlib import Path
 
 import matplotlib
@@ -25,6 +25,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from ..frame import Frame  # noqa: E402
 from ..measure.tessellation import Tessellation  # noqa: E402
 from ..results import PAPER  # noqa: E402
+from ..runfile import atomic_write_bytes  # noqa: E402
 
 __all__ = ["FIGURES", "CAPTIONS", "PAPER_LINES", "PROFILE_FIGURES", "fig_contact_changes",
            "make_figures", "save", "voronoi_cells"]
@@ -97,7 +98,8 @@ PROFILE_FIGURES = ("fig2_stress", "fig3_strain", "fig4_stress_strain", "fig6_poi
 
 
 def save(fig: Figure, out_dir: Path, name: str) -> list[Path]:
-    """Save ``fig`` as out_dir/name.png (dpi 150) and .pdf, each via a temporary file."""
+    """Save ``fig`` as out_dir/name.png (dpi 150) and .pdf, each written atomically
+    (:func:`diskpile.runfile.atomic_write_bytes`)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -105,16 +107,10 @@ def save(fig: Figure, out_dir: Path, name: str) -> list[Path]:
             "pdf": {"CreationDate": None, "ModDate": None,
                     "Producer": f"matplotlib {matplotlib.__version__}"}}
     for ext in ("png", "pdf"):
-        path = out_dir / f"{name}.{ext}"
-        tmp = out_dir / f".{name}.tmp{os.getpid()}.{ext}"
-        try:
-            with matplotlib.rc_context(RC):
-                fig.savefig(tmp, format=ext, dpi=DPI, metadata=meta[ext])
-            os.replace(tmp, path)
-        finally:
-            if tmp.exists():
-                tmp.unlink()
-        paths.append(path)
+        buf = io.BytesIO()
+        with matplotlib.rc_context(RC):
+            fig.savefig(buf, format=ext, dpi=DPI, metadata=meta[ext])
+        paths.append(atomic_write_bytes(out_dir / f"{name}.{ext}", buf.getvalue()))
     return paths
 
 

@@ -52,7 +52,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..frame import Frame
-from ..measure.fabric import near_pairs
+from ..contacts import near_pairs
 from .frozen import FrozenError, displaced_frame, network, solve_unilateral
 
 __all__ = ["Breakdown", "PathState", "Path", "candidates", "start", "advance", "cycle_paths"]
@@ -150,11 +150,11 @@ def candidates(before: Frame, max_gap: float) -> Frame:
     minimum-image branch; the base's (0, -1))."""
     have = set(zip(before.i.tolist(), before.j.tolist()))
     have |= {(b, a) for a, b in have}
-    i, j, _ = near_pairs(before, max_gap)
+    i, j, _ = near_pairs(before.pos, before.radius, before.width, max_gap)
     new = np.array([(a, b) for a, b in zip(i.tolist(), j.tolist())
                     if a != b and (a, b) not in have], np.int64).reshape(-1, 2)
     d = before.pos[new[:, 1]] - before.pos[new[:, 0]]
-    d[:, 0] -= before.width * np.round(d[:, 0] / before.width)
+    d = before.box.min_image(d)
     nrm = d / np.hypot(*d.T)[:, None]
     touching = set(before.i[before.base].tolist())
     low = np.flatnonzero(before.pos[:, 1] - before.radius <= max_gap)
