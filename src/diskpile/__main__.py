@@ -1,4 +1,7 @@
-"""``python -m diskpile``: the command line (see :mod:`diskpile.cli.main`)."""
+"""``python -m diskpile``: the command line (see :mod:`diskpile.cli.main`).
+
+Room: ``python -m diskpile``, the CLI's entry point. Imports ``cli.main``.
+"""
 
 import sys
 

@@ -17,6 +17,14 @@ and the pile's mass) and, for the slopes, the paper's gamma dg (``slope_dsigma22
 continuum``). Beside the per-disk (cell) slices, the coarse-grained slab stress
 (``dsigma*_cg``, :func:`diskpile.measure.stress.slab_stress`) carries the weight above
 slice by slice; ``slice_deviation_*`` give the largest interior |slice / reference - 1|.
+
+Room: one pile's measurements from its Frames (stress, strain, fabric, elastic constants
+with errors) and the theory each is held against, as the results keys of
+:mod:`diskpile.results`. Imports ``config``, ``contacts``, ``frame``, ``measure.elastic``,
+``measure.fabric``, ``measure.profiles``, ``measure.strain``, ``measure.stress``,
+``measure.tessellation``, ``results``, ``runfile``, ``theory.fluctuation``,
+``theory.frozen``, ``theory.moduli``. Long because one function per results section, all
+of one pile; split further, each would need the others' Frames and options.
 """
 
 from __future__ import annotations

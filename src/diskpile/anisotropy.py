@@ -32,6 +32,12 @@ departure from the exact linear value (its frames' geometric non-linearity). A c
 whose response changes more than ``Options.max_changed_fraction`` of the contacts
 (opened, closed, sliding) is flagged under ``warnings`` and its ``elastic`` false, never
 silently fitted.
+
+Room: the shear and lateral load cases of a rest state and the full in-plane stiffness
+tensor from them, per pile and over an ensemble. Imports ``analysis``, ``config``,
+``contacts``, ``ensemble``, ``frame``, ``measure.elastic``, ``measure.fabric``,
+``measure.strain``, ``measure.stress``, ``measure.tensor``, ``protocol``, ``report.page``,
+``results``, ``runfile``, ``theory.frozen``, ``theory.moduli``.
 """
 
 from __future__ import annotations

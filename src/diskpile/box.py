@@ -1,5 +1,8 @@
 """The simulation box: periodic in x, and either bounded below by a flat base at y = 0
 (the pile) or periodic in y as well (test lattices, gases).
+
+Room: the simulation box and its periodic geometry (wrap, minimum image). Imports nothing
+of diskpile.
 """
 
 from __future__ import annotations

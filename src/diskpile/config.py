@@ -21,6 +21,10 @@ cross-field rules go into ``__post_init__`` after ``super().__post_init__()``.
 
 Every problem raises :class:`ConfigError` with a one-line message naming the key
 (``section.key``), its value and the allowed range.
+
+Room: the validated run configuration (one frozen dataclass per TOML table) and its TOML
+reading, writing and overrides. Imports ``errors``, ``law``, ``restitution``, ``units``.
+Long because the schema itself: one dataclass and its validation per TOML table.
 """
 
 from __future__ import annotations

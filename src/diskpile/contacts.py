@@ -3,9 +3,9 @@ overlaps of the listed pairs and of the base, the force-carrying contacts per di
 Coulomb-limit test, the unbalanced-force ratio, and the periodic search for near pairs
 (the one outside the engine's own Verlet list).
 
-Room: NumPy functions of a :class:`~diskpile.state.State` or of contact arrays; imports
-only ``state``. The engine's kernels have their own per-contact arithmetic
-(:mod:`diskpile.native.contact`); everything measured after a run uses this module.
+Room: contact geometry and contact states of a State or contact arrays, one implementation
+each (overlaps, contacts per disk, the Coulomb-limit test, the unbalanced ratio, the
+periodic near-pair search). Imports ``state``.
 """
 
 from __future__ import annotations

@@ -3,6 +3,9 @@
 Everything random here takes an explicit ``numpy.random.Generator``; the protocol seeds one
 per layer from ``(seed, layer)``, so a resumed run draws exactly what an uninterrupted one
 draws without storing generator states.
+
+Room: the random draws of deposition (sizes, release positions). Imports ``box``,
+``config``.
 """
 
 from __future__ import annotations

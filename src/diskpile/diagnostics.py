@@ -1,8 +1,8 @@
 """Whole-pile diagnostics of a State at one instant: energies, speeds, contacts, the
 unbalanced force. The protocol records them at every check, whatever engine ran.
 
-Room: one record and the NumPy function computing it; imports ``state``, ``law`` and
-``contacts`` only.
+Room: whole-pile diagnostics of a State at one instant, whatever engine ran. Imports
+``contacts``, ``law``, ``state``.
 """
 
 from __future__ import annotations

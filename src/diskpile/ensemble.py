@@ -7,6 +7,13 @@ report into ``out/seed_<s>/report/`` (reused while current) and the ensemble's
 height grid: mean, std and number of piles per slice), the profile figures with +-1 std
 bands in ``out/figures/`` and ``out/report.md`` and ``out/report.html``. Piles run in
 ``jobs`` worker processes ("spawn" context; ``jobs=1`` runs them in this process).
+
+Room: N piles of one configuration in worker processes: their analyses, mean +- sem,
+pooled moduli, banded figures and the ensemble report. Imports ``analysis``,
+``anisotropy``, ``config``, ``errors``, ``lammps``, ``pointload``, ``protocol``,
+``report.elastic``, ``report.figures``, ``report.page``, ``report.report``, ``results``,
+``runfile``, ``unload``. Long because the ensemble's statistics and its report are one
+unit of N piles.
 """
 
 from __future__ import annotations

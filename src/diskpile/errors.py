@@ -1,5 +1,8 @@
 """The base class of every error diskpile reports to a user as one line, and the stop of a
-run by a signal."""
+run by a signal.
+
+Room: the base error class and the stop by a signal. Imports nothing of diskpile.
+"""
 
 from __future__ import annotations
 

@@ -12,6 +12,9 @@ text dump (OVITO, and any reader of LAMMPS dumps): ``id type x y z radius mass v
 omegaz`` (type 1 the smaller disks, 2 the larger; positions unwrapped) and the per-disk
 fields as columns, a tensor t as ``t_xx t_xy t_yx t_yy``, a vector v as ``v_x v_y``, the same
 in every frame. CSV files hold the same per-disk columns.
+
+Room: exports of a run for other tools (VTK, OVITO dumps, CSV). Imports ``analysis``,
+``frame``, ``measure.strain``, ``measure.tessellation``, ``runfile``.
 """
 
 from __future__ import annotations

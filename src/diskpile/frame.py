@@ -10,6 +10,9 @@ base. ``normal`` points from i to j (to the base: (0, -1)); ``force`` is the for
 periodic image applied [m] (to the base: (0, -2 y_i), the mirror image); ``arm_i`` and
 ``arm_j`` are the vectors from each centre to the contact point, taken at the middle of
 the overlap.
+
+Room: the one seam between engines and measurement: a frozen snapshot of disks and
+contacts. Imports ``box``, ``contacts``, ``errors``, ``runfile``, ``state``.
 """
 
 from __future__ import annotations

@@ -36,6 +36,9 @@ shape, a contact naming an unknown disk, non-finite numbers, overlapping disks t
 not listed as contacts, a 3D position), or two states that are not the same disks (their
 number or radii differ), is refused in one line naming the file, before anything is
 written.
+
+Room: other engines' states (LAMMPS dumps, plain arrays) as diskpile run files. Imports
+``box``, ``config``, ``errors``, ``frame``, ``runfile``, ``state``.
 """
 
 from __future__ import annotations

@@ -49,6 +49,9 @@ cannot all close), so it opens gaps and loses its order as it settles. A bidispe
 Why whole rows: a partial top row is pushed apart by the in-row prestress (its end disks
 have a compressed neighbour on one side only), and on a square lattice an end disk rests
 on a single disk below, an unstable equilibrium; so ``n`` must fill whole rows.
+
+Room: ordered piles (hexagonal and square lattices) in static equilibrium on the base,
+with their exact moduli. Imports ``box``, ``config``, ``theory.moduli``.
 """
 
 from __future__ import annotations

@@ -14,6 +14,9 @@ Normal damping is either a constant ``eta_n`` for every pair (the paper's Table 
 ``damping_ratio_n > 0``, ``eta_n = 2*damping_ratio_n*sqrt(kn*m_eff)`` per pair with the reduced
 mass ``m_eff = mi*mj/(mi+mj)`` (``m_eff = m`` against the base), which gives every pair the
 same restitution coefficient (see :mod:`diskpile.restitution`).
+
+Room: the contact law's parameters, shared by every backend and theory. Imports nothing of
+diskpile.
 """
 
 from __future__ import annotations

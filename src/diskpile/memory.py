@@ -7,6 +7,9 @@ disk, the growth of the peak resident memory of an engine stepping a dense packi
 "after" and the current one, each the state's 15 per-disk columns and its contacts:
 ~0.35 kB a disk); :data:`BYTES_PER_DISK` rounds the sum up to 2.5 kB, and
 :data:`BYTES_BASE` is the interpreter with numpy, numba and h5py loaded (~200 MB).
+
+Room: the memory estimate of a run and the refusal of a pile that cannot fit. Imports
+``config``.
 """
 
 from __future__ import annotations

@@ -30,6 +30,11 @@ Beside the DEM (averaged over the positions; over piles for an ensemble):
 The granular-response literature this follows: Reydellet & Clement, PRL 86, 3308 (2001);
 Goldenberg & Goldhirsch, Nature 435, 188 (2005); Atman et al., J. Phys. Condens. Matter
 17, S2391 (2005).
+
+Room: point-force load cases and the base reaction profiles against the elastic layer.
+Imports ``analysis``, ``anisotropy``, ``config``, ``ensemble``, ``frame``,
+``measure.elastic``, ``protocol``, ``report.figures``, ``results``, ``runfile``,
+``theory.frozen``, ``theory.layer``.
 """
 
 from __future__ import annotations

@@ -25,9 +25,11 @@ The loop is observed: after every check each :class:`Observer` attached to the e
 The checkpoints (:class:`Checkpoints`) and the progress bar (:class:`ProgressBar`) are two
 such observers.
 
-Room: the native protocol's control flow; imports the native engine, ``stages``,
-``runctl``, ``runfile``, ``relax``, ``diagnostics``, ``deposit``, ``lattice`` and the
-config.
+Room: the native protocol's control flow: stages checked, progress recorded, observers
+called. Imports ``box``, ``config``, ``deposit``, ``diagnostics``, ``errors``, ``lammps``,
+``lattice``, ``memory``, ``native``, ``relax``, ``runctl``, ``runfile``, ``stages``,
+``state``. Long because the stages' native checks, the progress record and the observers
+are one control flow.
 """
 
 from __future__ import annotations

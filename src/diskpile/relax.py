@@ -4,6 +4,8 @@ A disk is a *rattler* when it carries fewer than ``rattler_contacts`` force-carr
 contacts (the base counts as one). Rattlers cannot be in a stable equilibrium (on a flat
 frictionless-in-rolling base a lone disk may roll forever), so they are excluded from the
 criteria, counted, and their largest speed is reported.
+
+Room: the rule for at rest. Imports ``config``, ``contacts``, ``state``.
 """
 
 from __future__ import annotations

@@ -26,6 +26,8 @@ and at that instant ``x' = -(k/eta) x`` together with ``sin(w tau_s) = 2 zeta w`
 (``sinh(s tau_s) = 2 zeta s``) reduce the restitution to ``e = exp(-zeta tau_s)`` in all three
 regimes. The inverse ``zeta(e)`` is found with a bracketed root (:func:`scipy.optimize.brentq`)
 of the monotonic ``zeta tau_s(zeta) = -ln e``.
+
+Room: the damping of a coefficient of restitution and back. Imports ``law``.
 """
 
 from __future__ import annotations

@@ -13,8 +13,9 @@ Units are the paper's dimensionless ones (:data:`UNITS`; ``diskpile.units``, l =
 stresses and moduli in m g / l with m = areal density x l^2, heights in D_max, slopes per
 D_max of height; SI keys say so in their unit.
 
-The room of this module: declarations and the checks against them. It imports nothing of
-diskpile but :mod:`diskpile.errors`, so any layer can read it.
+Room: the typed results contract: every key with its unit, meaning and the paper's value;
+the checks against it, and plain JSON values; any layer can read it. Imports ``errors``.
+Long because the contract is one table of every key.
 """
 
 from __future__ import annotations

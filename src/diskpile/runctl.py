@@ -1,9 +1,8 @@
 """Run control shared by every backend: the run folder's lock, the stop signals and the
 name of the run file.
 
-Room: process-level control of one run (no physics, no file format); imports ``errors``
-only. :class:`diskpile.protocol.Experiment` and :class:`diskpile.lammps.LammpsExperiment`
-both hold a :class:`RunLock` while they write a folder and stop on :func:`stop_on_signals`.
+Room: process-level control of one run (the folder lock, the stop signals), for every
+backend. Imports ``errors``.
 """
 
 from __future__ import annotations

@@ -14,6 +14,9 @@ Schema (version 1; ``docs/file-format.md`` documents every dataset and its unit)
 Every dataset carries a CRC-32 of its bytes (attribute ``crc32``), the root one of all
 group attributes (``attrs_crc32``); :func:`load_run` verifies them, so a truncated or
 bit-flipped file is refused with a one-line error.
+
+Room: the run file (HDF5) format: reading, writing, checksums, atomic writes. Imports
+``box``, ``errors``, ``state``.
 """
 
 from __future__ import annotations

@@ -5,7 +5,8 @@ The native protocol (:mod:`diskpile.protocol`) checks each stage with its own co
 LAMMPS deck (:mod:`diskpile.lammps.deck`) renders each in LAMMPS script; both dispatch on
 the stage's type (:class:`Deposit`, :class:`Relax`, :class:`Perturb`), never on a name.
 
-Room: declarations only; imports nothing from diskpile.
+Room: the protocol's stages as declarations every backend dispatches on. Imports nothing
+of diskpile.
 """
 
 from __future__ import annotations

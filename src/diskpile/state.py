@@ -8,6 +8,9 @@ is never mutated (``dataclasses.replace`` makes changed copies).
 Positions are kept *folded at the last neighbour rebuild*: ``pos`` lies in the box up to
 half a Verlet skin, ``image`` counts the periods removed, and ``unwrapped`` is always
 ``pos + image * box.periods`` exactly, continuous across the periodic boundary.
+
+Room: the frozen State of a pile (structure of arrays) and its construction. Imports
+``box``.
 """
 
 from __future__ import annotations

@@ -27,6 +27,10 @@ Overrides are ``section.key`` of the TOML configuration with values parsed as TO
 (``0.1``, ``"eta"``, ``[0.0076, 0.008]``; a bare word is taken as a string); every point's
 configuration is validated before anything runs (:class:`diskpile.config.ConfigError`
 naming the key).
+
+Room: a grid of configuration overrides, an ensemble per point, on local processes or
+Dask. Imports ``analysis``, ``config``, ``ensemble``, ``report.figures``, ``results``,
+``runfile``.
 """
 
 from __future__ import annotations

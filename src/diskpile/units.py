@@ -8,6 +8,9 @@ formulas ``k' = (l / (m_bar g)) k`` and ``eta' = sqrt(l/g) eta / m_bar`` need a 
 diameter, as the text says); see docs/errata.md#units.
 
 Stresses are 2D: a force per unit length [N/m], so the stress unit equals the stiffness unit.
+
+Room: the paper's dimensionless units (l = 1 cm) and their conversions. Imports nothing of
+diskpile.
 """
 
 from __future__ import annotations

@@ -63,6 +63,13 @@ where it never does (or NaN without ``cycle``); ``onset_dissipation``, where the
 dissipation ratio's excess over its baseline first exceeds ``dissipation_threshold``
 (default 0.1), is the robust one for steps (docs/unloading.md). Each comes with
 ``_bracket`` (the factors' unloadings around it) and ``_err`` (its width / sqrt(12)).
+
+Room: unloading-reloading cycles from a rest state and their secant and tangent moduli,
+residuals and onset. Imports ``analysis``, ``config``, ``contacts``, ``diagnostics``,
+``ensemble``, ``errors``, ``frame``, ``measure.elastic``, ``measure.strain``,
+``measure.stress``, ``protocol``, ``report.figures``, ``results``, ``runfile``,
+``theory.frozen``, ``theory.incremental``. Long because the cycles, their measurements and
+the figure share one set of run files.
 """
 
 from __future__ import annotations

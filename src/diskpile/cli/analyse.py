@@ -4,6 +4,9 @@
 
 Writes DIR/analysis.json (every number, with units) and DIR/slices.csv (per-slice
 profiles); DIR defaults to the run file's folder. Prints the headline numbers.
+
+Room: the ``diskpile analyse`` subcommand (arguments and one library call). Imports
+``analysis``, ``cli.main``, ``report.page``.
 """
 
 from __future__ import annotations

@@ -3,6 +3,9 @@
   diskpile config show [FILE]   the resolved configuration (defaults = the paper's Table 1)
                                 as TOML, followed by derived quantities as '#' comments
   diskpile config check FILE    validate FILE: prints 'FILE: ok', or one error line (exit 2)
+
+Room: the ``diskpile config`` subcommand (arguments and one library call). Imports
+``config``, ``memory``, ``restitution``, ``units``.
 """
 
 from __future__ import annotations

@@ -3,6 +3,9 @@
   diskpile deposit CONFIG --out DIR [--quiet] [--threads N]
 
 Writes DIR/run.h5 with the stage "deposited" (resumable like ``diskpile run``).
+
+Room: the ``diskpile deposit`` subcommand (arguments and one library call). Imports
+``cli.run``, ``config``, ``protocol``.
 """
 
 from __future__ import annotations

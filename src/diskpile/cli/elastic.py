@@ -15,6 +15,9 @@ With --backend lammps (RUN.h5 made by ``diskpile run --backend lammps``) case b 
 LAMMPS from the run's own restart file, contact history included; case c has no LAMMPS
 form (change_box remaps positions, not the springs' history) and runs natively from the
 stored "before" state (its springs rebuilt from the law, docs/lammps.md).
+
+Room: the ``diskpile elastic`` subcommand (arguments and one library call). Imports
+``anisotropy``, ``cli.analyse``, ``cli.run``.
 """
 
 from __future__ import annotations

@@ -8,6 +8,9 @@ and strain increments when the run has "before" and "after"), DIR/contacts_<stag
 stages as the frames of one LAMMPS dump that OVITO opens: id, type, positions, radius,
 mass, velocities and the per-disk fields as columns) and, with --csv, DIR/disks_<stage>.csv.
 Stages default to "before" and "after".
+
+Room: the ``diskpile export`` subcommand (arguments and one library call). Imports
+``export``.
 """
 
 from __future__ import annotations

@@ -16,6 +16,9 @@ states'). Writes DIR/run.h5 (stages "before" and "after", status complete, the s
 names and SHA-256); then ``diskpile analyse DIR/run.h5``, ``theory``, ``report``,
 ``export``. A bad file is one line naming it, exit 2, nothing written; an existing
 DIR/run.h5 is never overwritten.
+
+Room: the ``diskpile import`` subcommand (arguments and one library call). Imports
+``cli.main``, ``config``, ``imports``.
 """
 
 from __future__ import annotations

@@ -8,6 +8,9 @@ Errors of the library (:class:`diskpile.errors.DiskpileError`, :class:`CLIError`
 ``ValueError`` or ``OSError``) end the command with one line ``diskpile: error: <message>``
 on stderr and exit status 2; ``--traceback`` also prints the traceback. Ctrl-C ends it with
 status 130.
+
+Room: the CLI's registry of subcommands, argument parsing and the one-line error exit.
+Imports ``errors``.
 """
 
 from __future__ import annotations

@@ -5,6 +5,9 @@
 Takes stage NAME (default "before") of RUN.h5, applies the run's [perturb] gravity change
 (factor, step or ramp), relaxes to rest and writes DIR/run.h5 with the input's stages plus
 "after".
+
+Room: the ``diskpile perturb`` subcommand (arguments and one library call). Imports
+``cli.relax``, ``cli.run``.
 """
 
 from __future__ import annotations

@@ -14,6 +14,9 @@ elastic.json, by --tensor). Exit status 0, or 1 when the response is not elastic
 than 2 % of the contacts changed; flagged in the file). With --backend lammps (RUN.h5 made
 by ``diskpile run --backend lammps``) the cases run on LAMMPS from the run's own restart
 file (``fix addforce`` on the loaded disk), contact history included.
+
+Room: the ``diskpile point-load`` subcommand (arguments and one library call). Imports
+``cli.analyse``, ``cli.elastic``, ``cli.main``, ``cli.run``, ``pointload``.
 """
 
 from __future__ import annotations

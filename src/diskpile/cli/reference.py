@@ -5,6 +5,8 @@
 One section per subcommand of :data:`diskpile.cli.main.COMMANDS`: its module docstring
 (what it does) and its ``--help`` text (every option), so the page cannot drift from the
 parsers (a test compares it with a fresh rendering).
+
+Room: the generator of docs/cli.md from the CLI's own parsers. Imports ``cli.main``.
 """
 
 from __future__ import annotations

@@ -5,6 +5,9 @@
 Takes stage NAME (default "deposited", else the last one) of RUN.h5 with the run's own
 configuration, relaxes it under the [relax] rule, and writes DIR/run.h5 with the input's
 stages plus "before".
+
+Room: the ``diskpile relax`` subcommand (arguments and one library call). Imports
+``cli.run``, ``config``, ``protocol``, ``runfile``.
 """
 
 from __future__ import annotations

@@ -5,6 +5,9 @@
 DIR defaults to the run file's folder / "report"; figures go to DIR/figures/ (PNG and PDF),
 the analysis to DIR/results.json and DIR/slices.csv. Run again on the same run file with the
 same options, it reuses the analysis in DIR/results.json (no second analysis).
+
+Room: the ``diskpile report`` subcommand (arguments and one library call). Imports
+``cli.analyse``, ``report``.
 """
 
 from __future__ import annotations

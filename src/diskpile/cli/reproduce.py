@@ -21,6 +21,9 @@ change of gravity a ramp (``[perturb] ramp_time``) instead of a step, in
 DIR/seed_<s>/unload_ramp/ and DIR/unload_ramp.*. Exit
 status 0 when every pile came to rest, 1 when one did not, 2 on bad input, 130 when
 interrupted.
+
+Room: the ``diskpile reproduce`` subcommand (arguments and one library call). Imports
+``analysis``, ``anisotropy``, ``cli.main``, ``cli.run``, ``config``, ``ensemble``.
 """
 
 from __future__ import annotations

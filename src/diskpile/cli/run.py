@@ -12,6 +12,9 @@ With --backend lammps the protocol runs on LAMMPS (``mpirun -np N lmp``, or
 --lammps-command) in DIR/lammps/ and is stored in the same DIR/run.h5 (docs/lammps.md);
 an interrupted LAMMPS run resumes after the last stage it saved (the deposition, or a
 relaxation that came to rest).
+
+Room: the ``diskpile run`` subcommand (arguments and one library call). Imports
+``cli.main``, ``config``, ``lammps``, ``protocol``, ``runfile``.
 """
 
 from __future__ import annotations

@@ -14,6 +14,9 @@ cluster whose scheduler is at ADDR (dask.distributed; docs/sweeps.md), one task 
 Writes DIR/sweep.json and DIR/sweep.csv (one row per point: the swept keys, and mean, sem
 and n of every results key); plot them with ``diskpile sweep-plot``. Exit status 0 when
 every pile came to rest, 1 when one did not, 2 on bad input, 130 when interrupted.
+
+Room: the ``diskpile sweep`` subcommand (arguments and one library call). Imports
+``analysis``, ``cli.main``, ``cli.reproduce``, ``config``, ``sweep``.
 """
 
 from __future__ import annotations

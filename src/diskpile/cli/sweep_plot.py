@@ -4,6 +4,9 @@
 
 One line per combination of the other swept keys; written as FIGDIR/NAME.png and .pdf
 (default DIR/figures/sweep_<KEY1+KEY2>_vs_<KEY>).
+
+Room: the ``diskpile sweep-plot`` subcommand (arguments and one library call). Imports
+``sweep``.
 """
 
 from __future__ import annotations

@@ -8,6 +8,9 @@ response, measured with the DEM's code), the unilateral network, uniform stress,
 paper's printed Voigt formula (a factor 2 low), and the DEM; columns nu, E', C22', C12' in
 the paper's units with their jackknife errors, and the DEM's E' over each prediction's,
 paired by column where the prediction has columns.
+
+Room: the ``diskpile theory`` subcommand (arguments and one library call). Imports
+``analysis``, ``cli.analyse``, ``results``.
 """
 
 from __future__ import annotations

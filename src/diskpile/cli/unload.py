@@ -17,6 +17,9 @@ and the ``onset``, the unloading where the residual fraction first exceeds --thr
 and ``onset_dissipation``, where the cycle's dissipation first exceeds its two steps' by
 --dissipation-threshold (docs/unloading.md: the robust one); the figures DIR/unload.png
 and DIR/unload_contacts.png.
+
+Room: the ``diskpile unload`` subcommand (arguments and one library call). Imports
+``cli.analyse``, ``cli.main``, ``unload``.
 """
 
 from __future__ import annotations

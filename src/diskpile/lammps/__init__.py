@@ -9,6 +9,8 @@
 ``docs/lammps.md`` has the parameter mapping, the remaining differences and the
 cross-validation against the native engine. Install LAMMPS with
 ``pip install "diskpile[lammps]"``.
+
+Room: the LAMMPS backend. Imports ``lammps.deck``, ``lammps.dump``, ``lammps.runner``.
 """
 
 from .deck import Deck, DeckError

@@ -24,6 +24,9 @@ Rest and settling are tested every ``relax.check_every`` steps with the same bou
 :func:`diskpile.relax.rest_criteria`, written as LAMMPS reductions (docs/lammps.md lists
 where they differ: the force scale is the mean normal contact force, not the mean
 |contact force|; contacts are touching pairs, not pairs with fn > 0).
+
+Room: the protocol rendered as a LAMMPS input deck and data files. Imports ``config``,
+``deposit``, ``errors``, ``runfile``, ``stages``, ``state``.
 """
 
 from __future__ import annotations

@@ -12,6 +12,9 @@ on the folded positions), the tangential springs from the law itself,
 ``xi = -(ft + eta_t v_t) / kt`` (exact for sticking and sliding contacts, with v_t from the
 full-step velocities of the dump where LAMMPS used half-step ones), and the rotation
 angles (LAMMPS keeps none for spheres: 0).
+
+Room: LAMMPS dumps read back into States. Imports ``box``, ``errors``, ``lammps.deck``,
+``law``, ``native.neighbors``, ``state``.
 """
 
 from __future__ import annotations

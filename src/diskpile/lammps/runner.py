@@ -12,6 +12,10 @@ what it has read so far in ``out/lammps/progress.json`` (written atomically at e
 them), so a second call runs only the stages after the last one saved. A resumed LAMMPS
 run is not bit for bit the uninterrupted one (its first force evaluation uses full-step
 velocities, LAMMPS's read_restart documentation), unlike a native resume.
+
+Room: the protocol run by LAMMPS: the deck, the process, its progress and the run file.
+Imports ``config``, ``errors``, ``lammps.deck``, ``lammps.dump``, ``relax``, ``runctl``,
+``runfile``, ``stages``, ``state``.
 """
 
 from __future__ import annotations

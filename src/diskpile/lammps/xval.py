@@ -5,6 +5,10 @@ LAMMPS cannot load contact history, and is then relaxed, gravity-reduced and rel
 again on both engines from that same state. :func:`compare` measures how far the two
 runs are apart: per-contact static forces, base reaction, positions, stage lengths and
 the measured increments (slice profiles, nu, C22, C12, E).
+
+Room: the native engine and LAMMPS on the same start state, compared. Imports
+``analysis``, ``config``, ``lammps.runner``, ``protocol``, ``results``, ``runfile``,
+``state``.
 """
 
 from __future__ import annotations

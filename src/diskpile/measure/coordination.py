@@ -20,8 +20,8 @@ tessellation's interior disks. The contacts are either
   picometres) is added to every tolerance so that exactly touching disks count at
   tol = 0 despite round-off; DEM overlaps are of order 1e-6 m, far above it.
 
-Room: contact counting; imports ``frame``, ``contacts`` (the periodic pair search),
-``results`` (JSON values) and ``measure.tessellation``.
+Room: contact counting: coordination of the force network and of geometric networks,
+rattlers. Imports ``contacts``, ``frame``, ``measure.tessellation``, ``results``.
 """
 
 from __future__ import annotations

@@ -43,6 +43,9 @@ packing that a column samples; on the paper's piles it agrees with the between-s
 Stresses and moduli are in whatever stress unit the caller's stresses carry (the analysis
 passes the paper's m g / l); heights in units of ``d_max`` for the slopes (per D_max, as
 the paper's figures).
+
+Room: the estimators of the elastic constants from slice profiles, with jackknife errors.
+Imports ``measure.profiles``.
 """
 
 from __future__ import annotations

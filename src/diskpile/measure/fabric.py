@@ -34,8 +34,9 @@ isotropic: I/2), eigenvalues lambda_1 >= lambda_2, the anisotropy
 order: 1 on a hexagonal lattice, 0 on a square one). In the pi-periodic angle these are
 the first three harmonics; ``order6`` is the hexagonal order indicator.
 
-Room: angles, fabric and the structure record; imports ``frame``, ``results`` (JSON
-values), ``measure.tessellation``, ``measure.packing`` and ``measure.coordination``.
+Room: contact angles, fabric and the structure record of one frame. Imports ``errors``,
+``frame``, ``measure.coordination``, ``measure.packing``, ``measure.tessellation``,
+``results``.
 """
 
 

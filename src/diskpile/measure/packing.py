@@ -18,7 +18,7 @@ diameter in the frame [m].
   interior value is the local packing of the bulk, which is most likely what the
   paper's gamma = 0.83 means.
 
-Room: packing measurements; imports ``frame`` and ``measure.tessellation``.
+Room: pile height and area fractions. Imports ``frame``, ``measure.tessellation``.
 """
 
 from __future__ import annotations

@@ -3,6 +3,8 @@ straight-line fits with standard errors.
 
 A disk belongs to the slice that contains its centre. Slices have width ``width`` [m]
 (the paper: 1.5 D_max) and start at y = 0.
+
+Room: slice profiles and line fits. Imports nothing of diskpile.
 """
 
 from __future__ import annotations

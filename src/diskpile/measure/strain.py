@@ -30,6 +30,9 @@ Methods (docs/errata.md#strain):
 
 The independent check is :func:`profile_strain`: E22(y) = d<u_y>/dy from the
 horizontally averaged displacement profile.
+
+Room: strain from displacements on the tessellation (Delaunay, Voronoi, the paper's
+formula). Imports ``errors``, ``frame``, ``measure.packing``, ``measure.tessellation``.
 """
 
 from __future__ import annotations

@@ -19,6 +19,9 @@ without cells: the coarse-grained contact stress of Goldhirsch (Granular Matter 
 momentum balance exactly: its slab mean of sigma_i2 is the slab mean of the method-of-planes
 traction (:func:`plane_traction`), so at rest sigma_22 is the weight above
 (:func:`weight_stress`) to the residual forces.
+
+Room: stress from contact forces (Love-Weber cells, slabs, method of planes). Imports
+``frame``.
 """
 
 from __future__ import annotations

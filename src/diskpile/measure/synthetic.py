@@ -18,6 +18,9 @@ The noise imitates what a DEM pile adds (measured on the paper's piles, docs/pre
   |dsigma22| (measured slice scatter 2-10 %).
 
 Every draw comes from ``numpy.random.default_rng(seed)``.
+
+Room: synthetic increments with a known answer, for validating the estimators. Imports
+nothing of diskpile.
 """
 
 from __future__ import annotations

@@ -31,6 +31,9 @@ The errors: every estimate is recomputed with one column of disks left out of *a
 cases at once* (the same disks: the cases start from one rest state), so the tensor, its
 ratios and the reciprocity gap get a paired delete-one jackknife error
 (:func:`diskpile.measure.elastic.jackknife`).
+
+Room: the stiffness tensor from the slopes of several load cases. Imports
+``measure.elastic``, ``measure.profiles``.
 """
 
 from __future__ import annotations

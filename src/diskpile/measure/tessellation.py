@@ -41,6 +41,9 @@ interior cells).
 
 Periodic shifts are integers s relative to the positions *as given* (unwrapped): the
 image of disk j seen from disk i is at ``pos[j] + s * (width, 0)``.
+
+Room: the periodic Voronoi/Delaunay tessellation of a pile with a mirrored base. Imports
+``errors``, ``frame``.
 """
 
 from __future__ import annotations

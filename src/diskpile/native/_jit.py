@@ -8,6 +8,9 @@ take scalars only; kernels validate their inputs at the Python boundary.
 
 numba's on-disk cache is keyed on each kernel's own source file: after changing the options
 here, delete the ``*.nbi``/``*.nbc`` files under ``src/diskpile/__pycache__``.
+
+Room: numba's compilation options and the exact FMA, for every kernel. Imports nothing of
+diskpile.
 """
 
 from __future__ import annotations

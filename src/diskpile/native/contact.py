@@ -1,8 +1,8 @@
 """The contact law of the native engine: the linear spring-dashpot normal force and the
 Coulomb-capped tangential spring of one contact, scalars only, and the per-pair dashpots.
 
-Room: the per-contact arithmetic the step loops (:mod:`diskpile.native.loop`) inline;
-imports only numba's wrappers (:mod:`diskpile.native._jit`) and NumPy.
+Room: the contact law of one contact, scalars only, as the step loop inlines it. Imports
+``native._jit``.
 """
 
 from __future__ import annotations

@@ -8,8 +8,9 @@ steps: neighbour rebuilds, diagnostics and observers happen there, never per ste
     engine.advance(100_000)
     state = engine.state()
 
-Room: the one class that moves between Python objects and the kernels; imports the
-native modules, ``state``, ``box``, ``law``, ``errors``, ``contacts`` and ``diagnostics``.
+Room: the one class that moves between Python objects and the kernels. Imports ``box``,
+``contacts``, ``diagnostics``, ``errors``, ``law``, ``native.contact``, ``native.layout``,
+``native.loop``, ``native.neighbors``, ``state``.
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
 """The data layout of the native engine: the packed per-disk records and the per-pair
 arrays the step loops run on, built from a State's arrays.
 
-Room: array layouts and their constructors (no stepping); imports :mod:`.contact` (the
-dashpots a pair index carries) and numba's wrappers.
+Room: the packed per-disk records and per-pair arrays the step loop runs on. Imports
+``native._jit``, ``native.contact``.
 """
 
 from __future__ import annotations

@@ -1,8 +1,5 @@
 """The step loop of the native engine: velocity-Verlet stepping with the force loops.
 
-Room: the numba step loop and its scalar helpers (drift, kick, base test); imports the
-contact law (:mod:`.contact`), the record layout (:mod:`.layout`) and numba's wrappers.
-
 Run loop of :func:`advance`::
 
     for step in range(nsteps):
@@ -31,6 +28,9 @@ summation order, so it gives bit-identical trajectories for any thread count.
 
 Parameter vector ``law`` (from :meth:`diskpile.law.ContactLaw.as_array`):
 ``kn, kt, eta_n, eta_t, mu, mu_base, zeta_n, 2*zeta_n*sqrt(kn)``.
+
+Room: the numba step loop and its scalar helpers. Imports ``native._jit``,
+``native.contact``, ``native.layout``.
 """
 
 from __future__ import annotations

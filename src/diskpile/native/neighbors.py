@@ -2,15 +2,15 @@
 optionally y), and :class:`NeighborList`, the list's life cycle (skin sizing, rebuilds,
 springs carried over, the step loops' index and pair arrays).
 
-Room: neighbour search and list maintenance for the step loops; imports :mod:`.layout`
-and numba's wrappers.
-
 A pair (i, j), i < j, is listed when its centre distance is below ``r_i + r_j + skin``.
 The list is valid as long as no disk has moved more than skin/2 since the build; the engine
 checks that every step and rebuilds. The list is sorted by (i, j), so the order in which a
 disk's contact forces are summed does not depend on when the list was built, and the
 tangential-spring history is carried across rebuilds by merging on that key
 (:func:`carry_history`).
+
+Room: the Verlet neighbour list: the cell-list build and the list's life cycle. Imports
+``native._jit``, ``native.layout``.
 """
 
 from __future__ import annotations

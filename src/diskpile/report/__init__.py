@@ -6,6 +6,8 @@ paper and a Fig. 9 of the density profile, as PNG and PDF), ``results.json``,
 ``slices.csv``, ``report.md`` and a self-contained ``report.html``. The ensemble's report
 (:mod:`diskpile.ensemble`) draws the profile figures with the same functions, with +-1 std
 bands.
+
+Room: the one-pile report and its figures. Imports ``report.figures``, ``report.report``.
 """
 
 from .figures import FIGURES, PROFILE_FIGURES, make_figures

@@ -1,7 +1,11 @@
 """The report's sections "Anisotropy", "Point force" and "Unloading", from the files
 ``diskpile elastic``, ``diskpile point-load`` and ``diskpile unload`` write (one pile:
 value +- its jackknife error; an ensemble: mean +- sem, or median +- its error, over the
-piles)."""
+piles).
+
+Room: the report sections of the stiffness tensor and the point force. Imports
+``anisotropy``, ``report.page``.
+"""
 
 from __future__ import annotations
 

@@ -7,6 +7,10 @@ deterministically (no dates in the PDF, fixed hash salt).
 
 Heights are in D_max, stresses in m g / l and moduli in the same unit (see
 ``results["units"]``); tension is positive.
+
+Room: the paper's figures and the project's own, as PNG and PDF. Imports ``frame``,
+``measure.tessellation``, ``results``, ``runfile``. Long because one function per figure,
+sharing the style and the save.
 """
 
 from __future__ import annotations

@@ -1,5 +1,9 @@
 """The pieces of a report page shared by the one-pile report and the ensemble's: a table
-and the figures in Markdown and in self-contained HTML (figures embedded as base64 PNG)."""
+and the figures in Markdown and in self-contained HTML (figures embedded as base64 PNG).
+
+Room: the pieces of a report page (tables, figures) in Markdown and HTML. Imports nothing
+of diskpile.
+"""
 
 from __future__ import annotations
 

@@ -8,6 +8,10 @@ errata measured on this run) and ``report.html`` (the same, with the figures emb
 base64 PNG). Every file is written atomically. Written again from the same run file with
 the same options, it reuses the analysis stored in ``results.json``
 (:func:`cached_analysis`) instead of analysing again.
+
+Room: the one-pile report (Markdown, HTML, results.json, slices.csv), reused while the run
+file is unchanged. Imports ``analysis``, ``config``, ``frame``, ``report.elastic``,
+``report.figures``, ``report.page``, ``results``, ``runfile``.
 """
 
 from __future__ import annotations

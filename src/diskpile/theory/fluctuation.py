@@ -47,6 +47,9 @@ the pseudo-inverse gives the relaxation orthogonal to them.
 
 Tensors are 3x3 in Voigt notation, strain (E11, E22, 2 E12), stress (s11, s22, s12),
 tension positive: C11 = C1111, C22 = C2222, C12 = C1122, C66 = C1212.
+
+Room: the mean-field ladder (Voigt, particle and pair fluctuation) on a pile's own
+network. Imports ``frame``, ``theory.frozen``.
 """
 
 from __future__ import annotations

@@ -83,6 +83,10 @@ radius, so every row is a force), and :func:`solve` raises :class:`FrozenError` 
 exceeds ``max_residual`` (the load drives a mechanism, or the solve failed). Opening
 contacts in :func:`solve_unilateral` can leave disks unsupported (reported as above) or
 on a mechanism (raised as above).
+
+Room: the frozen contact network: the sparse linear response, bilateral and unilateral.
+Imports ``errors``, ``frame``. Long because the network's assembly, solve and the
+mechanism analysis share their sparse blocks.
 """
 
 from __future__ import annotations

@@ -42,6 +42,9 @@ rearrange dynamically, which no quasi-static path follows), the step is halved d
 ``min_step``; the path then ends there (``breakdown``, the load factor reached, and the
 reason). Disks left without any force-carrying contact are fixed and their load counted
 as ``lost_load`` (as in the frozen network).
+
+Room: the incremental network path of an unloading (contacts open, close, slide, stick).
+Imports ``contacts``, ``frame``, ``theory.frozen``.
 """
 
 from __future__ import annotations

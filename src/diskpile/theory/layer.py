@@ -73,6 +73,9 @@ Mechanics (1974).
 Units: any consistent set. In diskpile's 2D convention P, Q are forces [N] and moduli and
 stresses are [N/m]; per unit thickness (plane strain) P, Q are [N/m] and moduli and
 stresses [Pa]. Stresses come out in units of P / length, displacements of P / modulus.
+
+Room: a plane-elastic layer on a rigid base under a surface point force. Imports
+``errors``.
 """
 
 from __future__ import annotations

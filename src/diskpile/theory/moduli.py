@@ -12,6 +12,9 @@ E = 4KG/(K+G), nu = (K-G)/(K+G), M = lambda + 2 mu = K + G.
   displacement 2 a E n): a factor 2 too soft;
 * :func:`uniform_stress`: static (Reuss-type) estimate for isotropic fabric;
 * :func:`voigt_tensor`: the anisotropic mean-strain stiffness from a contact list.
+
+Room: closed-form moduli (Voigt, uniform stress, continuum) of disk packings. Imports
+nothing of diskpile.
 """
 
 from __future__ import annotations
