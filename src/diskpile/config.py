@@ -88,12 +88,9 @@ class ConfigError(DiskpileError, ValueError):
 class Range:
     """An interval of allowed values, closed or open at each end; infinite values never pass.
 
-    Parameters
-    ----------
-    lo, hi : float
-        Bounds, in the unit of the field they constrain.
-    lo_open, hi_open : bool
-        Whether each bound is excluded.
+    Args:
+        lo, hi: bounds, in the unit of the field they constrain (float).
+        lo_open, hi_open: whether each bound is excluded (bool).
     """
 
     lo: float = -math.inf
@@ -220,18 +217,13 @@ class Section:
 class ParticlesConfig(Section):
     """``[particles]``: the disks (Table 1: bidisperse 7.6 / 8.0 mm, 50/50, in 6 mm plexiglass).
 
-    Attributes
-    ----------
-    n : int
-        Number of disks, >= 1.
-    diameters : tuple of float, shape (n_species,)
-        Diameter of each species [m], > 0.
-    fractions : tuple of float, shape (n_species,)
-        Number fraction of each species [-], in [0, 1], summing to 1.
-    thickness : float
-        Disk thickness [m], > 0.
-    density : float
-        Disk material density [kg/m^3], > 0.
+    Attributes:
+        n: number of disks, >= 1 (int).
+        diameters: diameter of each species [m], > 0 (tuple of float, shape (n_species,)).
+        fractions: number fraction of each species [-], in [0, 1], summing to 1 (tuple of
+            float, shape (n_species,)).
+        thickness: disk thickness [m], > 0 (float).
+        density: disk material density [kg/m^3], > 0 (float).
     """
 
     key: ClassVar[str] = "particles"
@@ -273,20 +265,15 @@ class ParticlesConfig(Section):
 class ContactConfig(Section):
     """``[contact]``: the linear spring-dashpot-Coulomb law (:class:`diskpile.law.ContactLaw`).
 
-    Attributes
-    ----------
-    kn, kt : float
-        Normal and tangential stiffness [N/m], > 0.
-    damping : {'eta', 'restitution'}
-        'eta': the constant normal dashpot ``eta_n`` for every pair (Table 1);
-        'restitution': a per-pair dashpot giving every pair the clamped restitution
-        ``restitution`` (``eta_n`` is then ignored).
-    eta_n, eta_t : float
-        Normal and tangential dashpots [kg/s], >= 0.
-    restitution : float
-        Normal restitution [-] in (0, 1] for ``damping = 'restitution'`` (Table 1 quotes 0.6).
-    mu, mu_base : float
-        Disk-disk and disk-base Coulomb friction coefficients [-], >= 0.
+    Attributes:
+        kn, kt: normal and tangential stiffness [N/m], > 0 (float).
+        damping: 'eta': the constant normal dashpot ``eta_n`` for every pair (Table 1);
+            'restitution': a per-pair dashpot giving every pair the clamped restitution
+            ``restitution`` (``eta_n`` is then ignored) ({'eta', 'restitution'}).
+        eta_n, eta_t: normal and tangential dashpots [kg/s], >= 0 (float).
+        restitution: normal restitution [-] in (0, 1] for ``damping = 'restitution'``
+            (Table 1 quotes 0.6) (float).
+        mu, mu_base: disk-disk and disk-base Coulomb friction coefficients [-], >= 0 (float).
     """
 
     key: ClassVar[str] = "contact"
@@ -304,10 +291,8 @@ class ContactConfig(Section):
 class BoxConfig(Section):
     """``[box]``: the container, periodic in x with a flat base at y = 0 (neither settable).
 
-    Attributes
-    ----------
-    width_dmax : float
-        Periodic box width in units of the largest diameter [-], > 0.
+    Attributes:
+        width_dmax: periodic box width in units of the largest diameter [-], > 0 (float).
     """
 
     key: ClassVar[str] = "box"
@@ -318,10 +303,8 @@ class BoxConfig(Section):
 class GravityConfig(Section):
     """``[gravity]``.
 
-    Attributes
-    ----------
-    g : float
-        Gravitational acceleration [m/s^2], > 0, pointing to -y.
+    Attributes:
+        g: gravitational acceleration [m/s^2], > 0, pointing to -y (float).
     """
 
     key: ClassVar[str] = "gravity"
@@ -332,21 +315,15 @@ class GravityConfig(Section):
 class IntegrationConfig(Section):
     """``[integration]``: time stepping and neighbour list.
 
-    Attributes
-    ----------
-    dt : float
-        Time step [s], > 0 and at most 1/20 of the shortest normal contact duration.
-    skin_dmax : float
-        Largest Verlet skin in units of the largest diameter [-], > 0.
-    skin_min_dmax : float
-        Smallest Verlet skin [-], > 0 and <= ``skin_dmax``. Between the two the engine
-        sizes the skin at each neighbour-list build to the fastest disk (about
-        ``diskpile.native.neighbors.REBUILD_STEPS`` steps between builds), so a pile at rest lists
-        few more pairs than it has contacts; equal values give a fixed skin.
-    threads : int
-        Number of threads of the numba engine, >= 1.
-    diag_every : int
-        Steps between diagnostics records, >= 1.
+    Attributes:
+        dt: time step [s], > 0 and at most 1/20 of the shortest normal contact duration (float).
+        skin_dmax: largest Verlet skin in units of the largest diameter [-], > 0 (float).
+        skin_min_dmax: smallest Verlet skin [-], > 0 and <= ``skin_dmax`` (float). Between the two
+            the engine sizes the skin at each neighbour-list build to the fastest disk (about
+            ``diskpile.native.neighbors.REBUILD_STEPS`` steps between builds), so a pile at rest
+            lists few more pairs than it has contacts; equal values give a fixed skin.
+        threads: number of threads of the numba engine, >= 1 (int).
+        diag_every: steps between diagnostics records, >= 1 (int).
     """
 
     key: ClassVar[str] = "integration"
@@ -365,10 +342,9 @@ class IntegrationConfig(Section):
 class UnitsConfig(Section):
     """``[units]``: the paper's dimensionless units (see :mod:`diskpile.units`).
 
-    Attributes
-    ----------
-    length : float
-        Normalisation length ``l`` [m], > 0; the paper's numbers need 1 cm, not D_max.
+    Attributes:
+        length: normalisation length ``l`` [m], > 0; the paper's numbers
+            need 1 cm, not D_max (float).
     """
 
     key: ClassVar[str] = "units"
@@ -394,24 +370,18 @@ class DepositionConfig(Section):
     compressed laterally: its spacing in a row is ``a = d / (1 + lattice_compression)``,
     so the periodic width becomes ``box.width_dmax * D_max / (1 + lattice_compression)``.
 
-    Attributes
-    ----------
-    per_layer : int
-        Disks per layer, >= 1 (default 25: 20 layers of 25, the last trimmed to 20).
-    band_dmax : float
-        Height of the release band in units of the largest diameter [-], > 0.
-    gap_dmax : float
-        Gap between the pile top and the band, in largest diameters [-], >= 0.
-    settle_speed : float
-        Speed below which the pile counts as nearly settled [m/s], > 0.
-    min_layer_time, max_layer_time : float
-        Shortest and longest time between two releases [s].
-    method : {"random", "hex", "square"}
-        Layer-by-layer random deposition (default), or a hexagonal or square lattice.
-    lattice_compression : float
-        Relative overlap ``d / a - 1`` of neighbours in a lattice row [-], in [0, 0.01]
-        (default 2e-4): the lateral prestress that makes the in-row contacts carry force
-        (under gravity alone they carry none); lattice methods only.
+    Attributes:
+        per_layer: disks per layer, >= 1 (default 25: 20 layers of 25, the
+            last trimmed to 20) (int).
+        band_dmax: height of the release band in units of the largest diameter [-], > 0 (float).
+        gap_dmax: gap between the pile top and the band, in largest diameters [-], >= 0 (float).
+        settle_speed: speed below which the pile counts as nearly settled [m/s], > 0 (float).
+        min_layer_time, max_layer_time: shortest and longest time between two releases [s] (float).
+        method: layer-by-layer random deposition (default), or a hexagonal or square lattice
+            ({"random", "hex", "square"}).
+        lattice_compression: relative overlap ``d / a - 1`` of neighbours in a lattice row [-], in
+            [0, 0.01] (default 2e-4): the lateral prestress that makes the in-row contacts carry
+            force (under gravity alone they carry none); lattice methods only (float).
     """
 
     key: ClassVar[str] = "deposition"
@@ -436,27 +406,19 @@ class RelaxConfig(Section):
     ``rattler_contacts`` contacts, base included); the others are rattlers, counted and
     reported, excluded from the criteria (a lone disk can roll on the flat base forever).
 
-    Attributes
-    ----------
-    unbalanced : float
-        Bound on mean |net force| / mean |contact force| [-], > 0.
-    max_speed : float
-        Bound on the largest speed of a force-carrying disk [m/s], > 0.
-    fast_fraction : float
-        Fraction of the force-carrying disks allowed at or above ``max_speed`` [-], in
-        [0, 1) (default 0: the largest speed is bounded). A maximum over N disks grows
-        with N: a pile of 10^5 disks can keep one creeping disk long after its forces
-        balance, so wide piles may bound a quantile instead (1e-4: 10 disks of 10^5).
-    kinetic_per_disk : float
-        Bound on their mean kinetic energy (translation + rotation) [J], > 0.
-    hold_time : float
-        The criteria must hold at every check for this long [s], >= 0.
-    max_time : float
-        Give up after this long [s] with status "not at rest", > 0.
-    check_every : int
-        Steps between two checks (and progress updates), >= 1.
-    rattler_contacts : int
-        Disks with fewer contacts than this are rattlers (default 2), >= 1.
+    Attributes:
+        unbalanced: bound on mean |net force| / mean |contact force| [-], > 0 (float).
+        max_speed: bound on the largest speed of a force-carrying disk [m/s], > 0 (float).
+        fast_fraction: fraction of the force-carrying disks allowed at or above ``max_speed`` [-],
+            in [0, 1) (default 0: the largest speed is bounded) (float). A maximum over N disks
+            grows with N: a pile of 10^5 disks can keep one creeping disk long after its forces
+            balance, so wide piles may bound a quantile instead (1e-4: 10 disks of 10^5).
+        kinetic_per_disk: bound on their mean kinetic energy (translation +
+            rotation) [J], > 0 (float).
+        hold_time: the criteria must hold at every check for this long [s], >= 0 (float).
+        max_time: give up after this long [s] with status "not at rest", > 0 (float).
+        check_every: steps between two checks (and progress updates), >= 1 (int).
+        rattler_contacts: disks with fewer contacts than this are rattlers (default 2), >= 1 (int).
     """
 
     key: ClassVar[str] = "relax"
@@ -474,34 +436,26 @@ class RelaxConfig(Section):
 class PerturbConfig(Section):
     """``[perturb]``: the load increment applied to the pile at rest (the load case).
 
-    Attributes
-    ----------
-    case : {"gravity", "shear", "lateral", "point"}
-        The load case: "gravity" (the paper's: gravity times ``factor``), "shear" (a
-        horizontal gravity ``shear`` g added: a shear stress growing with depth),
-        "lateral" (the periodic width and every x scaled by 1 + ``strain`` at once,
-        gravity unchanged) or "point" (a force on the surface disk at ``point_x``:
-        stress propagation to the base).
-    factor : float
-        New gravity / old gravity [-], > 0 (the paper: 0.9, a 10 % reduction); case
-        "gravity" only.
-    shear : float
-        Added horizontal gravity g_x / g [-], in [-0.2, 0.2], non-zero; case "shear" only.
-    strain : float
-        Relative change of the periodic width [-], in [-0.01, 0.01], non-zero (negative
-        compresses); case "lateral" only.
-    point_force, point_force_x : float
-        Downward and horizontal (+x) force on the loaded disk in units of the pile's mean
-        disk weight [-], each in [-100, 100], not both zero (default 5 and 0); case
-        "point" only.
-    point_x : float
-        Where the force acts, a fraction of the period [-], in [0, 1): the loaded disk is
-        the one whose top is highest among those the vertical x = point_x W crosses.
-    mode : {"step", "ramp"}
-        Change at once, or linearly over ``ramp_time`` (cases "gravity", "shear" and
-        "point"; a lateral strain is applied at once).
-    ramp_time : float
-        Duration of the ramp [s], >= 0 (used with mode = "ramp").
+    Attributes:
+        case: the load case: "gravity" (the paper's: gravity times ``factor``), "shear" (a
+            horizontal gravity ``shear`` g added: a shear stress growing with depth),
+            "lateral" (the periodic width and every x scaled by 1 + ``strain`` at once,
+            gravity unchanged) or "point" (a force on the surface disk at ``point_x``:
+            stress propagation to the base) ({"gravity", "shear", "lateral", "point"}).
+        factor: new gravity / old gravity [-], > 0 (the paper: 0.9, a 10 % reduction); case
+            "gravity" only (float).
+        shear: added horizontal gravity g_x / g [-], in [-0.2, 0.2], non-zero;
+            case "shear" only (float).
+        strain: relative change of the periodic width [-], in [-0.01, 0.01], non-zero (negative
+            compresses); case "lateral" only (float).
+        point_force, point_force_x: downward and horizontal (+x) force on the loaded disk in units
+            of the pile's mean disk weight [-], each in [-100, 100], not both zero (default 5 and
+            0); case "point" only (float).
+        point_x: where the force acts, a fraction of the period [-], in [0, 1): the loaded disk is
+            the one whose top is highest among those the vertical x = point_x W crosses (float).
+        mode: change at once, or linearly over ``ramp_time`` (cases "gravity", "shear" and
+            "point"; a lateral strain is applied at once) ({"step", "ramp"}).
+        ramp_time: duration of the ramp [s], >= 0 (used with mode = "ramp") (float).
     """
 
     key: ClassVar[str] = "perturb"
@@ -529,10 +483,8 @@ class PerturbConfig(Section):
 class OutputConfig(Section):
     """``[output]``.
 
-    Attributes
-    ----------
-    checkpoint_every : int
-        Steps between two checkpoints of a running protocol, >= 1.
+    Attributes:
+        checkpoint_every: steps between two checkpoints of a running protocol, >= 1 (int).
     """
 
     key: ClassVar[str] = "output"
@@ -543,24 +495,15 @@ class OutputConfig(Section):
 class PairCollision:
     """Normal collision of one pair kind, for reports.
 
-    Attributes
-    ----------
-    d1 : float
-        Diameter of the first disk [m].
-    d2 : float or None
-        Diameter of the second disk [m]; None for the base.
-    m_eff : float
-        Reduced mass [kg].
-    eta_n : float
-        Normal dashpot acting on the pair [kg/s].
-    damping_ratio : float
-        ``eta_n / (2 sqrt(kn m_eff))`` [-].
-    e_clamped, e_unclamped : float
-        Restitution with and without the no-attraction clamp [-].
-    t_contact : float
-        Clamped contact duration [s].
-    steps_per_contact : float
-        ``t_contact / dt`` [-].
+    Attributes:
+        d1: diameter of the first disk [m] (float).
+        d2: diameter of the second disk [m]; None for the base (float or None).
+        m_eff: reduced mass [kg] (float).
+        eta_n: normal dashpot acting on the pair [kg/s] (float).
+        damping_ratio: ``eta_n / (2 sqrt(kn m_eff))`` [-] (float).
+        e_clamped, e_unclamped: restitution with and without the no-attraction clamp [-] (float).
+        t_contact: clamped contact duration [s] (float).
+        steps_per_contact: ``t_contact / dt`` [-] (float).
     """
 
     d1: float
@@ -578,16 +521,14 @@ class PairCollision:
 class RunConfig(Section):
     """A whole run: top-level keys and one field per section.
 
-    Attributes
-    ----------
-    seed : int
-        Seed of the random generator, >= 0.
-    particles, contact, box, gravity, integration : Section
-        The ``[particles]``, ``[contact]``, ``[box]``, ``[gravity]``, ``[integration]`` tables.
-    units_config : UnitsConfig
-        The ``[units]`` table; :attr:`units` is the resulting unit system.
-    deposition, relax, perturb, output : Section
-        The protocol: ``[deposition]``, ``[relax]``, ``[perturb]``, ``[output]``.
+    Attributes:
+        seed: seed of the random generator, >= 0 (int).
+        particles, contact, box, gravity, integration: the ``[particles]``, ``[contact]``,
+            ``[box]``, ``[gravity]``, ``[integration]`` tables (Section).
+        units_config: the ``[units]`` table; :attr:`units` is the resulting
+            unit system (UnitsConfig).
+        deposition, relax, perturb, output: the protocol: ``[deposition]``, ``[relax]``,
+            ``[perturb]``, ``[output]`` (Section).
     """
 
     key: ClassVar[str] = ""

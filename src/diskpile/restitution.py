@@ -51,14 +51,11 @@ __all__ = [
 class PairKind(NamedTuple):
     """One kind of contact in a polydisperse packing.
 
-    Attributes
-    ----------
-    i : int
-        Species index of the first disk.
-    j : int or None
-        Species index of the second disk, or None for the base (a wall of infinite mass).
-    m_eff : float
-        Reduced mass [kg], ``mi*mj/(mi+mj)`` for two disks, ``mi`` against the base.
+    Attributes:
+        i: species index of the first disk (int).
+        j: species index of the second disk, or None for the base (a wall of
+            infinite mass) (int or None).
+        m_eff: reduced mass [kg], ``mi*mj/(mi+mj)`` for two disks, ``mi`` against the base (float).
     """
 
     i: int
@@ -69,14 +66,10 @@ class PairKind(NamedTuple):
 def damping_ratio(k: float, eta: float, m_eff: float) -> float:
     """Damping ratio ``zeta = eta / (2 sqrt(k m_eff))`` [-].
 
-    Parameters
-    ----------
-    k : float
-        Spring stiffness [N/m], > 0.
-    eta : float
-        Dashpot coefficient [kg/s], >= 0.
-    m_eff : float
-        Reduced mass of the pair [kg], > 0.
+    Args:
+        k: spring stiffness [N/m], > 0 (float).
+        eta: dashpot coefficient [kg/s], >= 0 (float).
+        m_eff: reduced mass of the pair [kg], > 0 (float).
     """
     return eta / (2.0 * math.sqrt(k) * math.sqrt(m_eff))
 
@@ -100,23 +93,16 @@ def _clamped_log_decrement(zeta: float) -> float:
 def clamped_collision(k: float, eta: float, m_eff: float) -> tuple[float, float]:
     """Restitution and duration of a collision with the no-attraction (clamped) dashpot.
 
-    Parameters
-    ----------
-    k : float
-        Normal stiffness [N/m], > 0.
-    eta : float
-        Normal dashpot coefficient [kg/s], >= 0; ``eta = 0`` gives ``e = 1`` and
-        ``t_contact = pi sqrt(m_eff/k)``.
-    m_eff : float
-        Reduced mass of the pair [kg], > 0 (the disk mass against the base).
+    Args:
+        k: normal stiffness [N/m], > 0 (float).
+        eta: normal dashpot coefficient [kg/s], >= 0; ``eta = 0`` gives ``e = 1`` and
+            ``t_contact = pi sqrt(m_eff/k)`` (float).
+        m_eff: reduced mass of the pair [kg], > 0 (the disk mass against the base) (float).
 
-    Returns
-    -------
-    e : float
-        Normal coefficient of restitution [-], ``-x'(t_s)/v0`` in (0, 1].
-    t_contact : float
-        Duration of the force-carrying phase [s], the first ``t_s > 0`` with
-        ``k x + eta x' = 0``.
+    Returns:
+        e: normal coefficient of restitution [-], ``-x'(t_s)/v0`` in (0, 1] (float).
+        t_contact: duration of the force-carrying phase [s], the first ``t_s > 0`` with
+            ``k x + eta x' = 0`` (float).
     """
     zeta = damping_ratio(k, eta, m_eff)
     tau = _clamped_tau(zeta)
@@ -126,20 +112,14 @@ def clamped_collision(k: float, eta: float, m_eff: float) -> tuple[float, float]
 def unclamped_restitution(k: float, eta: float, m_eff: float) -> float:
     """Textbook restitution of the linear dashpot that may pull (contact ends at zero overlap).
 
-    Parameters
-    ----------
-    k : float
-        Normal stiffness [N/m], > 0.
-    eta : float
-        Normal dashpot coefficient [kg/s], >= 0.
-    m_eff : float
-        Reduced mass of the pair [kg], > 0.
+    Args:
+        k: normal stiffness [N/m], > 0 (float).
+        eta: normal dashpot coefficient [kg/s], >= 0 (float).
+        m_eff: reduced mass of the pair [kg], > 0 (float).
 
-    Returns
-    -------
-    float
-        ``exp(-pi zeta / sqrt(1 - zeta^2))`` [-] for ``zeta < 1``; 0 for ``zeta >= 1``, where the
-        overlap never returns to zero.
+    Returns:
+        float: ``exp(-pi zeta / sqrt(1 - zeta^2))`` [-] for ``zeta < 1``; 0 for ``zeta >= 1``, where
+            the overlap never returns to zero.
     """
     zeta = damping_ratio(k, eta, m_eff)
     if zeta >= 1.0:
@@ -150,20 +130,15 @@ def unclamped_restitution(k: float, eta: float, m_eff: float) -> float:
 def damping_ratio_for_restitution(e: float) -> float:
     """Damping ratio ``zeta`` [-] whose clamped collision has restitution ``e``.
 
-    Parameters
-    ----------
-    e : float
-        Target clamped restitution [-], 0 < e <= 1.
+    Args:
+        e: target clamped restitution [-], 0 < e <= 1 (float).
 
-    Returns
-    -------
-    float
-        ``zeta >= 0`` with ``clamped_collision(k, 2 zeta sqrt(k m), m)[0] == e`` for any k, m.
+    Returns:
+        float: ``zeta >= 0`` with
+            ``clamped_collision(k, 2 zeta sqrt(k m), m)[0] == e`` for any k, m.
 
-    Raises
-    ------
-    ValueError
-        If ``e`` is not in (0, 1].
+    Raises:
+        ValueError: if ``e`` is not in (0, 1].
     """
     if not 0.0 < e <= 1.0:
         raise ValueError(f"restitution e = {e!r} must be in (0, 1]")
@@ -182,14 +157,10 @@ def damping_ratio_for_restitution(e: float) -> float:
 def eta_for_restitution(e: float, k: float, m_eff: float) -> float:
     """Normal dashpot [kg/s] giving clamped restitution ``e`` for one pair.
 
-    Parameters
-    ----------
-    e : float
-        Target clamped restitution [-], 0 < e <= 1.
-    k : float
-        Normal stiffness [N/m], > 0.
-    m_eff : float
-        Reduced mass of the pair [kg], > 0.
+    Args:
+        e: target clamped restitution [-], 0 < e <= 1 (float).
+        k: normal stiffness [N/m], > 0 (float).
+        m_eff: reduced mass of the pair [kg], > 0 (float).
     """
     return 2.0 * damping_ratio_for_restitution(e) * math.sqrt(k) * math.sqrt(m_eff)
 
@@ -197,16 +168,12 @@ def eta_for_restitution(e: float, k: float, m_eff: float) -> float:
 def pair_kinds(masses: Sequence[float]) -> list[PairKind]:
     """Every kind of contact between species of the given masses, and of each with the base.
 
-    Parameters
-    ----------
-    masses : sequence of float, shape (n_species,)
-        Disk mass of each species [kg], > 0.
+    Args:
+        masses: disk mass of each species [kg], > 0 (sequence of float, shape (n_species,)).
 
-    Returns
-    -------
-    list of PairKind
-        The disk-disk pairs ``i <= j`` (``n(n+1)/2`` of them) followed by the ``n``
-        disk-base contacts.
+    Returns:
+        list of PairKind: the disk-disk pairs ``i <= j`` (``n(n+1)/2`` of them) followed by the
+            ``n`` disk-base contacts.
     """
     disk_disk = [PairKind(i, j, _reduced_mass(mi, mj))
                  for i, mi in enumerate(masses) for j, mj in enumerate(masses) if i <= j]
@@ -222,13 +189,10 @@ def _reduced_mass(mi: float, mj: float) -> float:
 def shortest_contact_duration(law: ContactLaw, masses: Sequence[float]) -> float:
     """Shortest clamped normal contact duration [s] over all pair kinds.
 
-    Parameters
-    ----------
-    law : ContactLaw
-        Contact law; ``law.kn`` [N/m] and the per-pair dashpot ``law.eta_n_pair(m_eff)``
-        [kg/s] are used.
-    masses : sequence of float, shape (n_species,)
-        Disk mass of each species [kg], > 0.
+    Args:
+        law: contact law; ``law.kn`` [N/m] and the per-pair dashpot ``law.eta_n_pair(m_eff)``
+            [kg/s] are used (ContactLaw).
+        masses: disk mass of each species [kg], > 0 (sequence of float, shape (n_species,)).
     """
     return min(clamped_collision(law.kn, law.eta_n_pair(p.m_eff), p.m_eff)[1]
                for p in pair_kinds(masses))

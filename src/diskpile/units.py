@@ -29,15 +29,11 @@ KINDS = ("length", "mass", "time", "force", "stiffness", "stress", "viscosity", 
 class Units:
     """Unit system ``(l, m_bar = areal_density l^2, sqrt(l/g))``.
 
-    Parameters
-    ----------
-    length : float
-        Unit length ``l`` [m], > 0; the paper's 1 cm by default.
-    areal_density : float
-        Disk mass per unit area, density times thickness [kg/m^2], > 0
-        (Table 1: 1060 kg/m^3 * 6 mm).
-    g : float
-        Gravitational acceleration [m/s^2], > 0.
+    Args:
+        length: unit length ``l`` [m], > 0; the paper's 1 cm by default (float).
+        areal_density: disk mass per unit area, density times thickness [kg/m^2], > 0
+            (Table 1: 1060 kg/m^3 * 6 mm) (float).
+        g: gravitational acceleration [m/s^2], > 0 (float).
     """
 
     length: float = 0.01
@@ -93,15 +89,11 @@ class Units:
     def scale(self, kind: str) -> float:
         """The unit of ``kind`` in SI.
 
-        Parameters
-        ----------
-        kind : str
-            One of :data:`KINDS`; ``'stress'`` is the 2D stress [N/m].
+        Args:
+            kind: one of :data:`KINDS`; ``'stress'`` is the 2D stress [N/m] (str).
 
-        Raises
-        ------
-        ValueError
-            For an unknown ``kind``.
+        Raises:
+            ValueError: for an unknown ``kind``.
         """
         if kind not in KINDS:
             raise ValueError(f"unknown quantity kind {kind!r}; expected one of {', '.join(KINDS)}")

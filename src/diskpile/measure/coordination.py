@@ -45,28 +45,19 @@ GAP_SLACK = 1e-9
 class Coordination:
     """Contact counts of one contact network (definitions in the module docstring).
 
-    Attributes
-    ----------
-    gap_tol_m : float or None
-        Gap tolerance [m] of a geometric network; None for the force network.
-    gap_tol_dmax : float or None
-        The same in units of D_max.
-    n_disks : int
-        N.
-    n_pairs, n_base : int
-        Disk-disk contacts P and base contacts B.
-    k, k_disk : float
-        (2 P + B) / N and 2 P / N (contacts per disk).
-    n_rattlers : int
-        Disks with fewer than 2 contacts (base contacts included).
-    k_nonrattler, k_disk_nonrattler : float
-        k and k_disk after removing the rattlers and their contacts (per remaining disk;
-        NaN when every disk is a rattler).
-    k_interior : float
-        Mean number of contacts of the tessellation's interior disks (NaN if none or no
-        tessellation was given).
-    z : ndarray of int64, shape (N,)
-        Contacts of each disk (base contacts included).
+    Attributes:
+        gap_tol_m: gap tolerance [m] of a geometric network; None for the
+            force network (float or None).
+        gap_tol_dmax: the same in units of D_max (float or None).
+        n_disks: N (int).
+        n_pairs, n_base: disk-disk contacts P and base contacts B (int).
+        k, k_disk: (2 P + B) / N and 2 P / N (contacts per disk) (float).
+        n_rattlers: disks with fewer than 2 contacts (base contacts included) (int).
+        k_nonrattler, k_disk_nonrattler: k and k_disk after removing the rattlers and their contacts
+            (per remaining disk; NaN when every disk is a rattler) (float).
+        k_interior: mean number of contacts of the tessellation's interior disks (NaN if none or no
+            tessellation was given) (float).
+        z: contacts of each disk (base contacts included) (ndarray of int64, shape (N,)).
     """
 
     gap_tol_m: float | None
@@ -92,20 +83,14 @@ def coordination(n: int, i: np.ndarray, j: np.ndarray, interior: np.ndarray | No
                  gap_tol_dmax: float | None = None) -> Coordination:
     """Coordination of a contact list.
 
-    Parameters
-    ----------
-    n : int
-        Number of disks N.
-    i, j : ndarray of int, shape (C,)
-        Contacts, each listed once; j = -1 marks a base contact.
-    interior : ndarray of bool, shape (N,), optional
-        Disks over which ``k_interior`` averages.
-    gap_tol_m, gap_tol_dmax : float, optional
-        Stored as given (None for the force network).
+    Args:
+        n: number of disks N (int).
+        i, j: contacts, each listed once; j = -1 marks a base contact (ndarray of int, shape (C,)).
+        interior: disks over which ``k_interior`` averages (ndarray of bool, shape (N,), optional).
+        gap_tol_m, gap_tol_dmax: stored as given (None for the force network) (float, optional).
 
-    Returns
-    -------
-    Coordination
+    Returns:
+        The Coordination.
     """
     i, j = np.asarray(i, np.int64), np.asarray(j, np.int64)
     base = j < 0
@@ -132,16 +117,12 @@ def coordination(n: int, i: np.ndarray, j: np.ndarray, interior: np.ndarray | No
 def force_coordination(frame: Frame, tess: Tessellation | None = None) -> Coordination:
     """Coordination of the force network: the frame's contacts with fn > 0.
 
-    Parameters
-    ----------
-    frame : Frame
-    tess : Tessellation, optional
-        For ``k_interior`` (its ``interior`` flags).
+    Args:
+        frame: the Frame.
+        tess: for ``k_interior`` (its ``interior`` flags) (Tessellation, optional).
 
-    Returns
-    -------
-    Coordination
-        With ``gap_tol_m = gap_tol_dmax = None``.
+    Returns:
+        Coordination: with ``gap_tol_m = gap_tol_dmax = None``.
     """
     on = frame.fn > 0
     return coordination(frame.n, frame.i[on], frame.j[on],
@@ -152,18 +133,14 @@ def gap_coordination(frame: Frame, tolerances=DEFAULT_TOLERANCES,
                      tess: Tessellation | None = None) -> tuple[Coordination, ...]:
     """Coordination of geometric contact networks, one per gap tolerance.
 
-    Parameters
-    ----------
-    frame : Frame
-    tolerances : sequence of float
-        Gap tolerances in units of D_max (dimensionless); ``GAP_SLACK`` is added to each.
-    tess : Tessellation, optional
-        For ``k_interior``.
+    Args:
+        frame: the Frame.
+        tolerances: gap tolerances in units of D_max (dimensionless); ``GAP_SLACK`` is added to
+            each (sequence of float).
+        tess: for ``k_interior`` (Tessellation, optional).
 
-    Returns
-    -------
-    tuple of Coordination
-        One per tolerance, in the given order.
+    Returns:
+        tuple of Coordination: one per tolerance, in the given order.
     """
     tols = np.asarray(tolerances, float).reshape(-1)
     dmax = 2 * frame.radius.max()

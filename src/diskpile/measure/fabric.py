@@ -76,14 +76,11 @@ def _freeze(obj):
 def fold_angle(normal: np.ndarray) -> np.ndarray:
     """Angle of unit vectors folded into [0, pi).
 
-    Parameters
-    ----------
-    normal : ndarray, shape (C, 2)
+    Args:
+        normal: ndarray, shape (C, 2).
 
-    Returns
-    -------
-    ndarray, shape (C,)
-        phi with (cos phi, sin phi) = +-normal, 0 <= phi < pi [rad].
+    Returns:
+        ndarray, shape (C,): phi with (cos phi, sin phi) = +-normal, 0 <= phi < pi [rad].
     """
     normal = np.asarray(normal, float).reshape(-1, 2)
     phi = np.mod(np.arctan2(normal[:, 1], normal[:, 0]), np.pi)
@@ -96,22 +93,17 @@ def contact_ends(frame: Frame, region: str = "all", tess: Tessellation | None = 
 
     Only force-carrying contacts (fn > 0) are used, as in :func:`force_coordination`.
 
-    Parameters
-    ----------
-    frame : Frame
-    region : {"all", "interior"}
-        The disk set S: all disks, or the tessellation's interior disks.
-    tess : Tessellation, optional
-        Needed for ``region="interior"`` (built from the frame if not given).
-    include_base : bool
-        Include base contacts (normal (0, -1), one end).
+    Args:
+        frame: the Frame.
+        region: the disk set S: all disks, or the tessellation's interior
+            disks ({"all", "interior"}).
+        tess: needed for ``region="interior"`` (built from the frame if not given)
+            (Tessellation, optional).
+        include_base: include base contacts (normal (0, -1), one end) (bool).
 
-    Returns
-    -------
-    normal : ndarray, shape (M, 2)
-        Unit normals, one row per (disk in S, contact) incidence.
-    fn : ndarray, shape (M,)
-        The contact's normal force [N].
+    Returns:
+        normal: unit normals, one row per (disk in S, contact) incidence (ndarray, shape (M, 2)).
+        fn: the contact's normal force [N] (ndarray, shape (M,)).
     """
     if region not in REGIONS:
         raise FabricError(f"fabric: region must be one of {REGIONS}, got {region!r}")
@@ -132,20 +124,16 @@ def contact_ends(frame: Frame, region: str = "all", tess: Tessellation | None = 
 class AngleHistogram:
     """Probability density of the folded contact angle on [0, pi).
 
-    Attributes
-    ----------
-    centers : ndarray, shape (B,)
-        Bin centres k pi / B [rad]; bin 0 (centre 0) also holds angles near pi.
-    edges : ndarray, shape (B + 1,)
-        Bin edges (k - 1/2) pi / B [rad], from -pi/(2B) to pi - pi/(2B); angles in
-        [pi - pi/(2B), pi) are counted in bin 0.
-    density : ndarray, shape (B,)
-        Probability density [1/rad]; ``sum(density) * pi / B == 1``.
-    weight : ndarray, shape (B,)
-        Total weight per bin (counts, or summed fn [N] when force-weighted).
-    n : int
-        Number of angles (contact ends) histogrammed.
-    force_weighted : bool
+    Attributes:
+        centers: bin centres k pi / B [rad]; bin 0 (centre 0) also holds angles near
+            pi (ndarray, shape (B,)).
+        edges: bin edges (k - 1/2) pi / B [rad], from -pi/(2B) to pi - pi/(2B); angles in
+            [pi - pi/(2B), pi) are counted in bin 0 (ndarray, shape (B + 1,)).
+        density: probability density [1/rad]; ``sum(density) * pi / B == 1`` (ndarray, shape (B,)).
+        weight: total weight per bin (counts, or summed fn [N] when
+            force-weighted) (ndarray, shape (B,)).
+        n: number of angles (contact ends) histogrammed (int).
+        force_weighted: bool.
     """
 
     centers: np.ndarray
@@ -177,19 +165,13 @@ def angle_histogram(angles: np.ndarray, bins: int = DEFAULT_BINS,
                     weights: np.ndarray | None = None) -> AngleHistogram:
     """Histogram of folded angles as a probability density on [0, pi).
 
-    Parameters
-    ----------
-    angles : ndarray, shape (M,)
-        Angles [rad], any range (folded modulo pi here).
-    bins : int
-        Number of bins B, centred on k pi / B (module docstring).
-    weights : ndarray, shape (M,), optional
-        Non-negative weights (e.g. fn [N]); default 1 each.
+    Args:
+        angles: angles [rad], any range (folded modulo pi here) (ndarray, shape (M,)).
+        bins: number of bins B, centred on k pi / B (module docstring) (int).
+        weights: non-negative weights (e.g. fn [N]); default 1 each (ndarray, shape (M,), optional).
 
-    Returns
-    -------
-    AngleHistogram
-        Density all zero when there are no angles or the weights sum to zero.
+    Returns:
+        AngleHistogram: density all zero when there are no angles or the weights sum to zero.
     """
     if int(bins) < 1:
         raise FabricError(f"fabric: bins must be >= 1, got {bins!r}")
@@ -216,21 +198,15 @@ def angle_histogram(angles: np.ndarray, bins: int = DEFAULT_BINS,
 class Fabric:
     """Satake fabric tensor and angular order of a set of contact normals.
 
-    Attributes
-    ----------
-    tensor : ndarray, shape (2, 2)
-        F = <n (x) n> (dimensionless, trace 1); NaN when there are no normals.
-    eigenvalues : ndarray, shape (2,)
-        lambda_1 >= lambda_2.
-    anisotropy : float
-        2 (lambda_1 - lambda_2) / (lambda_1 + lambda_2).
-    direction : float
-        Angle in [0, pi) of the eigenvector of lambda_1 [rad].
-    order2, order4, order6 : float
-        |<exp(2 i phi)>|, |<exp(4 i phi)>|, |<exp(6 i phi)>| (weighted means); order6 is
-        the hexatic order.
-    n : int
-        Number of normals (contact ends).
+    Attributes:
+        tensor: F = <n (x) n> (dimensionless, trace 1); NaN when there are no
+            normals (ndarray, shape (2, 2)).
+        eigenvalues: lambda_1 >= lambda_2 (ndarray, shape (2,)).
+        anisotropy: 2 (lambda_1 - lambda_2) / (lambda_1 + lambda_2) (float).
+        direction: angle in [0, pi) of the eigenvector of lambda_1 [rad] (float).
+        order2, order4, order6: |<exp(2 i phi)>|, |<exp(4 i phi)>|, |<exp(6 i phi)>| (weighted
+            means); order6 is the hexatic order (float).
+        n: number of normals (contact ends) (int).
     """
 
     tensor: np.ndarray
@@ -253,16 +229,12 @@ class Fabric:
 def fabric_from_normals(normal: np.ndarray, weights: np.ndarray | None = None) -> Fabric:
     """Fabric tensor of unit normals.
 
-    Parameters
-    ----------
-    normal : ndarray, shape (M, 2)
-        Unit normals (sign irrelevant).
-    weights : ndarray, shape (M,), optional
-        Non-negative weights; default 1 each.
+    Args:
+        normal: unit normals (sign irrelevant) (ndarray, shape (M, 2)).
+        weights: non-negative weights; default 1 each (ndarray, shape (M,), optional).
 
-    Returns
-    -------
-    Fabric
+    Returns:
+        The Fabric.
     """
     normal = np.asarray(normal, float).reshape(-1, 2)
     w = np.ones(len(normal)) if weights is None else np.asarray(weights, float).reshape(-1)
@@ -291,21 +263,15 @@ def fabric(frame: Frame, region: str = "all", tess: Tessellation | None = None,
            include_base: bool = False, force_weighted: bool = False) -> Fabric:
     """Fabric of a frame's contact network over the contact ends of a disk set.
 
-    Parameters
-    ----------
-    frame : Frame
-    region : {"all", "interior"}
-        See :func:`contact_ends`.
-    tess : Tessellation, optional
-        For ``region="interior"``.
-    include_base : bool
-        Include base contacts.
-    force_weighted : bool
-        Weight by fn.
+    Args:
+        frame: the Frame.
+        region: see :func:`contact_ends` ({"all", "interior"}).
+        tess: for ``region="interior"`` (Tessellation, optional).
+        include_base: include base contacts (bool).
+        force_weighted: weight by fn (bool).
 
-    Returns
-    -------
-    Fabric
+    Returns:
+        The Fabric.
     """
     normal, fn = contact_ends(frame, region, tess, include_base)
     return fabric_from_normals(normal, fn if force_weighted else None)
@@ -316,17 +282,13 @@ def contact_histogram(frame: Frame, bins: int = DEFAULT_BINS, region: str = "all
                       force_weighted: bool = False) -> AngleHistogram:
     """Contact-angle density of a frame (module docstring; the paper's Fig. 5).
 
-    Parameters
-    ----------
-    frame : Frame
-    bins : int
-        Number of bins on [0, pi).
-    region, tess, include_base, force_weighted
-        As in :func:`fabric`.
+    Args:
+        frame: the Frame.
+        bins: number of bins on [0, pi) (int).
+        region, tess, include_base, force_weighted: as in :func:`fabric`.
 
-    Returns
-    -------
-    AngleHistogram
+    Returns:
+        The AngleHistogram.
     """
     normal, fn = contact_ends(frame, region, tess, include_base)
     return angle_histogram(fold_angle(normal), bins, fn if force_weighted else None)
@@ -339,33 +301,21 @@ def contact_histogram(frame: Frame, bins: int = DEFAULT_BINS, region: str = "all
 class Structure:
     """All structure measurements of one frame (definitions in the module docstring).
 
-    Attributes
-    ----------
-    n_disks : int
-    d_max : float
-        Largest diameter D_max [m].
-    height : float
-        Pile height h, mean top-surface height [m].
-    area_fraction_bulk : float
-        sum(pi a^2) / (W h).
-    area_fraction_voronoi : float
-        sum(pi a^2) / sum(cell area), all cells.
-    area_fraction_voronoi_nonsurface : float
-        The same over interior and base cells.
-    area_fraction_voronoi_interior : float
-        The same over interior cells only.
-    n_interior, n_surface, n_base_cells : int
-        Tessellation cell counts by kind.
-    contacts : Coordination
-        Force network (fn > 0).
-    gap : tuple of Coordination
-        Geometric networks, one per gap tolerance.
-    histogram, histogram_force : AngleHistogram
-        Contact-angle density over all disk-disk contacts, by count and force-weighted.
-    fabric : Fabric
-        Over all disk-disk contacts.
-    fabric_interior : Fabric
-        Over the contact ends of the interior disks.
+    Attributes:
+        n_disks: int.
+        d_max: largest diameter D_max [m] (float).
+        height: pile height h, mean top-surface height [m] (float).
+        area_fraction_bulk: sum(pi a^2) / (W h) (float).
+        area_fraction_voronoi: sum(pi a^2) / sum(cell area), all cells (float).
+        area_fraction_voronoi_nonsurface: the same over interior and base cells (float).
+        area_fraction_voronoi_interior: the same over interior cells only (float).
+        n_interior, n_surface, n_base_cells: tessellation cell counts by kind (int).
+        contacts: force network (fn > 0) (Coordination).
+        gap: geometric networks, one per gap tolerance (tuple of Coordination).
+        histogram, histogram_force: contact-angle density over all disk-disk contacts, by count and
+            force-weighted (AngleHistogram).
+        fabric: over all disk-disk contacts (Fabric).
+        fabric_interior: over the contact ends of the interior disks (Fabric).
     """
 
     n_disks: int
@@ -399,19 +349,16 @@ def structure(frame: Frame, tolerances=DEFAULT_TOLERANCES, bins: int = DEFAULT_B
               tess: Tessellation | None = None) -> Structure:
     """Measure the structure of a frame.
 
-    Parameters
-    ----------
-    frame : Frame
-    tolerances : sequence of float
-        Gap tolerances in units of D_max for :func:`gap_coordination`.
-    bins : int
-        Contact-angle bins on [0, pi).
-    tess : Tessellation, optional
-        Default ``Tessellation.from_frame(frame)`` (top line on the highest disk).
+    Args:
+        frame: the Frame.
+        tolerances: gap tolerances in units of D_max for
+            :func:`gap_coordination` (sequence of float).
+        bins: contact-angle bins on [0, pi) (int).
+        tess: default ``Tessellation.from_frame(frame)`` (top line on the highest disk)
+            (Tessellation, optional).
 
-    Returns
-    -------
-    Structure
+    Returns:
+        The Structure.
     """
     tess = Tessellation.from_frame(frame) if tess is None else tess
     h = pile_height(frame)

@@ -40,19 +40,14 @@ def area_fraction(radius: np.ndarray, width: float, height: float) -> float:
 def pile_height(frame: Frame, bin_width: float | None = None) -> float:
     """Mean height of the top surface of the pile.
 
-    Parameters
-    ----------
-    frame : Frame
-        Uses ``pos`` (N, 2) [m], ``radius`` (N,) [m] and ``width`` [m].
-    bin_width : float, optional
-        Target x-bin width [m]; the period is cut into ``max(1, floor(W / bin_width))``
-        equal bins. Default D_max.
+    Args:
+        frame: uses ``pos`` (N, 2) [m], ``radius`` (N,) [m] and ``width`` [m].
+        bin_width: target x-bin width [m]; the period is cut into ``max(1, floor(W / bin_width))``
+            equal bins (float, optional). Default D_max.
 
-    Returns
-    -------
-    float
-        Mean over the non-empty x-bins of the highest disk top ``y + a`` among the disks
-        whose centre (folded into [0, W)) lies in the bin [m].
+    Returns:
+        float: mean over the non-empty x-bins of the highest disk top ``y + a`` among the disks
+            whose centre (folded into [0, W)) lies in the bin [m].
     """
     dmax = 2 * frame.radius.max()
     nbin = max(1, int(np.floor(frame.width / (dmax if bin_width is None else bin_width))))
@@ -66,16 +61,12 @@ def pile_height(frame: Frame, bin_width: float | None = None) -> float:
 def bulk_area_fraction(frame: Frame, height: float | None = None) -> float:
     """Total disk area / (W h), h the mean top-surface height (:func:`pile_height`).
 
-    Parameters
-    ----------
-    frame : Frame
-    height : float, optional
-        Pile height h [m]; default :func:`pile_height` of the frame.
+    Args:
+        frame: the Frame.
+        height: pile height h [m]; default :func:`pile_height` of the frame (float, optional).
 
-    Returns
-    -------
-    float
-        Area fraction (dimensionless).
+    Returns:
+        float: area fraction (dimensionless).
     """
     h = pile_height(frame) if height is None else float(height)
     return area_fraction(frame.radius, frame.width, h)
@@ -85,19 +76,14 @@ def voronoi_area_fraction(tess: Tessellation, radius: np.ndarray,
                           cells: np.ndarray | None = None) -> float:
     """Disk area / tessellated area, ``sum(pi a^2) / sum(cell area)`` over a set of cells.
 
-    Parameters
-    ----------
-    tess : Tessellation
-        Tessellation of the disk centres (``area`` (N,) [m^2]).
-    radius : ndarray, shape (N,)
-        Disk radii [m].
-    cells : ndarray of bool, shape (N,), optional
-        The cells to include (e.g. ``tess.interior``); default all.
+    Args:
+        tess: tessellation of the disk centres (``area`` (N,) [m^2]) (Tessellation).
+        radius: disk radii [m] (ndarray, shape (N,)).
+        cells: the cells to include (e.g. ``tess.interior``); default all
+            (ndarray of bool, shape (N,), optional).
 
-    Returns
-    -------
-    float
-        Area fraction (dimensionless); NaN when no cell is selected.
+    Returns:
+        float: area fraction (dimensionless); NaN when no cell is selected.
     """
     radius = np.asarray(radius, float)
     sel = np.ones(tess.n, bool) if cells is None else np.asarray(cells, bool)

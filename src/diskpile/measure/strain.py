@@ -54,14 +54,11 @@ class StrainError(DiskpileError, ValueError):
 def symmetric(gradient: np.ndarray) -> np.ndarray:
     """Symmetric part of gradients.
 
-    Parameters
-    ----------
-    gradient : ndarray, shape (..., 2, 2)
+    Args:
+        gradient: ndarray, shape (..., 2, 2).
 
-    Returns
-    -------
-    ndarray, shape (..., 2, 2)
-        (G + G^T) / 2, the strain (dimensionless, tension positive).
+    Returns:
+        ndarray, shape (..., 2, 2): (G + G^T) / 2, the strain (dimensionless, tension positive).
     """
     return 0.5 * (gradient + np.swapaxes(gradient, -1, -2))
 
@@ -69,14 +66,11 @@ def symmetric(gradient: np.ndarray) -> np.ndarray:
 def rotation(gradient: np.ndarray) -> np.ndarray:
     """Rotation of gradients.
 
-    Parameters
-    ----------
-    gradient : ndarray, shape (..., 2, 2)
+    Args:
+        gradient: ndarray, shape (..., 2, 2).
 
-    Returns
-    -------
-    ndarray, shape (...)
-        (G_21 - G_12) / 2 [rad], anticlockwise positive.
+    Returns:
+        ndarray, shape (...): (G_21 - G_12) / 2 [rad], anticlockwise positive.
     """
     return 0.5 * (gradient[..., 1, 0] - gradient[..., 0, 1])
 
@@ -84,17 +78,13 @@ def rotation(gradient: np.ndarray) -> np.ndarray:
 def p1_gradient(x: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Gradient of the linear interpolant of vertex displacements in triangles.
 
-    Parameters
-    ----------
-    x : ndarray, shape (T, 3, 2)
-        Vertex positions [m] (consistent unwrapped coordinates).
-    u : ndarray, shape (T, 3, 2)
-        Vertex displacements [m].
+    Args:
+        x: vertex positions [m] (consistent unwrapped coordinates) (ndarray, shape (T, 3, 2)).
+        u: vertex displacements [m] (ndarray, shape (T, 3, 2)).
 
-    Returns
-    -------
-    ndarray, shape (T, 2, 2)
-        G_T = [u_B - u_A, u_C - u_A] [x_B - x_A, x_C - x_A]^-1, G_ij = du_i/dx_j.
+    Returns:
+        ndarray, shape (T, 2, 2): G_T = [u_B - u_A, u_C - u_A] [x_B - x_A, x_C - x_A]^-1,
+            G_ij = du_i/dx_j.
     """
     dx = np.swapaxes(x[:, 1:] - x[:, :1], 1, 2)            # columns: edges from vertex 0
     du = np.swapaxes(u[:, 1:] - u[:, :1], 1, 2)
@@ -108,23 +98,17 @@ def delaunay_gradient(tess: Tessellation, u: np.ndarray, period_displacement=(0.
                       weights: str = "kite") -> np.ndarray:
     """Primary per-disk displacement gradient: P1 triangle gradients averaged per cell.
 
-    Parameters
-    ----------
-    tess : Tessellation
-        Tessellation of the reference (before) positions.
-    u : ndarray, shape (N, 2)
-        Displacements [m].
-    period_displacement : array_like, shape (2,)
-        Change of the period vector (width, 0) [m] (module docstring).
-    weights : {"kite", "barycentric"}
-        Weight of triangle T for its vertex A: the signed Voronoi area of A inside T
-        (``tess.kite``) or A_T / 3.
+    Args:
+        tess: tessellation of the reference (before) positions (Tessellation).
+        u: displacements [m] (ndarray, shape (N, 2)).
+        period_displacement: change of the period vector (width, 0) [m] (module docstring)
+            (array_like, shape (2,)).
+        weights: weight of triangle T for its vertex A: the signed Voronoi area of A inside T
+            (``tess.kite``) or A_T / 3 ({"kite", "barycentric"}).
 
-    Returns
-    -------
-    ndarray, shape (N, 2, 2)
-        G^A = sum_T w_AT G_T / sum_T w_AT (dimensionless); NaN for a disk in no mesh
-        triangle.
+    Returns:
+        ndarray, shape (N, 2, 2): G^A = sum_T w_AT G_T / sum_T w_AT (dimensionless); NaN for a
+            disk in no mesh triangle.
     """
     if weights not in WEIGHTS:
         raise StrainError(f"strain: weights must be one of {WEIGHTS}, got {weights!r}")
@@ -141,20 +125,14 @@ def voronoi_gradient(tess: Tessellation, u: np.ndarray,
                      period_displacement=(0.0, 0.0)) -> np.ndarray:
     """Diagnostic 1: the 1/2-corrected Voronoi edge sum (module docstring).
 
-    Parameters
-    ----------
-    tess : Tessellation
-        Tessellation of the reference (before) positions.
-    u : ndarray, shape (N, 2)
-        Displacements [m].
-    period_displacement : array_like, shape (2,)
-        Change of the period vector (width, 0) [m].
+    Args:
+        tess: tessellation of the reference (before) positions (Tessellation).
+        u: displacements [m] (ndarray, shape (N, 2)).
+        period_displacement: change of the period vector (width, 0) [m] (array_like, shape (2,)).
 
-    Returns
-    -------
-    ndarray, shape (N, 2, 2)
-        E^A = (1 / (2 V_A)) sum_B (u_B - u_A) (x) n^{AB} l^{AB} with the mesh parts
-        V_A = ``tess.mesh_area`` and l = ``tess.mesh_length``; NaN where V_A = 0.
+    Returns:
+        ndarray, shape (N, 2, 2): E^A = (1 / (2 V_A)) sum_B (u_B - u_A) (x) n^{AB} l^{AB} with the
+            mesh parts V_A = ``tess.mesh_area`` and l = ``tess.mesh_length``; NaN where V_A = 0.
     """
     total = _edge_sum(tess, u, period_displacement, tess.mesh_length)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -165,24 +143,17 @@ def paper_gradient(tess: Tessellation, u: np.ndarray, radius: np.ndarray, gamma:
                    period_displacement=(0.0, 0.0)) -> np.ndarray:
     """Diagnostic 2: the paper's strain formula exactly as printed.
 
-    Parameters
-    ----------
-    tess : Tessellation
-        Tessellation of the reference (before) positions.
-    u : ndarray, shape (N, 2)
-        Displacements [m].
-    radius : ndarray, shape (N,)
-        Disk radii a_A [m].
-    gamma : float
-        Area fraction (see :func:`area_fraction`).
-    period_displacement : array_like, shape (2,)
-        Change of the period vector (width, 0) [m].
+    Args:
+        tess: tessellation of the reference (before) positions (Tessellation).
+        u: displacements [m] (ndarray, shape (N, 2)).
+        radius: disk radii a_A [m] (ndarray, shape (N,)).
+        gamma: area fraction (see :func:`area_fraction`) (float).
+        period_displacement: change of the period vector (width, 0) [m] (array_like, shape (2,)).
 
-    Returns
-    -------
-    ndarray, shape (N, 2, 2)
-        E^A = (gamma / (pi a_A^2)) sum_B (u_A - u_B) (x) n^{AB} l^{AB}, summed over the
-        Voronoi neighbours among the disks, n^{AB} from A to B, l^{AB} = ``tess.length``.
+    Returns:
+        ndarray, shape (N, 2, 2): E^A = (gamma / (pi a_A^2)) sum_B (u_A - u_B) (x) n^{AB}
+            l^{AB}, summed over the Voronoi neighbours among the disks, n^{AB} from A to B,
+            l^{AB} = ``tess.length``.
     """
     total = _edge_sum(tess, u, period_displacement, tess.length)
     return -gamma / (np.pi * np.asarray(radius, float) ** 2)[:, None, None] * total
@@ -191,18 +162,13 @@ def paper_gradient(tess: Tessellation, u: np.ndarray, radius: np.ndarray, gamma:
 def area_fraction(tess: Tessellation, radius: np.ndarray) -> float:
     """Area fraction of the pile, the default gamma of :func:`paper_gradient`.
 
-    Parameters
-    ----------
-    tess : Tessellation
-        Tessellation of the disk centres.
-    radius : ndarray, shape (N,)
-        Disk radii [m].
+    Args:
+        tess: tessellation of the disk centres (Tessellation).
+        radius: disk radii [m] (ndarray, shape (N,)).
 
-    Returns
-    -------
-    float
-        Total disk area / (width x mean top), the mean top being the average of
-        y_A + a_A over the surface cells weighted by their length on the top line [m].
+    Returns:
+        float: total disk area / (width x mean top), the mean top being the average of
+            y_A + a_A over the surface cells weighted by their length on the top line [m].
     """
     radius = np.asarray(radius, float)
     top = np.sum(tess.top_length * (tess.pos[:, 1] + radius)) / tess.top_length.sum()
@@ -213,20 +179,14 @@ def area_fraction(tess: Tessellation, radius: np.ndarray) -> float:
 class DisplacementProfile:
     """Horizontally averaged vertical displacement in B height bins.
 
-    Attributes
-    ----------
-    edges : ndarray, shape (B + 1,)
-        Bin edges [m].
-    count : ndarray of int64, shape (B,)
-        Disks per bin.
-    y : ndarray, shape (B,)
-        Mean height of the disks in each bin [m] (NaN if empty).
-    uy : ndarray, shape (B,)
-        Mean vertical displacement <u_y> [m] (NaN if empty).
-    duy_dy : ndarray, shape (B,)
-        d<u_y>/dy at ``y`` (dimensionless): the strain E22(y), by second-order
-        differences over the non-empty bins (exact for a quadratic <u_y>(y)), ends
-        included; NaN for empty bins and everywhere if fewer than 3 bins hold disks.
+    Attributes:
+        edges: bin edges [m] (ndarray, shape (B + 1,)).
+        count: disks per bin (ndarray of int64, shape (B,)).
+        y: mean height of the disks in each bin [m] (NaN if empty) (ndarray, shape (B,)).
+        uy: mean vertical displacement <u_y> [m] (NaN if empty) (ndarray, shape (B,)).
+        duy_dy: d<u_y>/dy at ``y`` (dimensionless): the strain E22(y), by second-order differences
+            over the non-empty bins (exact for a quadratic <u_y>(y)), ends included; NaN for empty
+            bins and everywhere if fewer than 3 bins hold disks (ndarray, shape (B,)).
     """
 
     edges: np.ndarray
@@ -245,20 +205,15 @@ def profile_strain(y: np.ndarray, uy: np.ndarray, bin_width: float,
                    height: float | None = None) -> DisplacementProfile:
     """The independent check E22(y) = d<u_y>/dy from the displacement profile.
 
-    Parameters
-    ----------
-    y : ndarray, shape (N,)
-        Reference heights of the disk centres [m].
-    uy : ndarray, shape (N,)
-        Vertical displacements [m].
-    bin_width : float
-        Bin width [m]; bins start at the base y = 0.
-    height : float, optional
-        Upper end of the binned range [m] (default max(y)); disks above it are ignored.
+    Args:
+        y: reference heights of the disk centres [m] (ndarray, shape (N,)).
+        uy: vertical displacements [m] (ndarray, shape (N,)).
+        bin_width: bin width [m]; bins start at the base y = 0 (float).
+        height: upper end of the binned range [m] (default max(y)); disks above it are
+            ignored (float, optional).
 
-    Returns
-    -------
-    DisplacementProfile
+    Returns:
+        The DisplacementProfile.
     """
     y, uy = np.asarray(y, float), np.asarray(uy, float)
     if not bin_width > 0:
@@ -283,16 +238,12 @@ def profile_strain(y: np.ndarray, uy: np.ndarray, bin_width: float,
 class StrainField:
     """Per-disk displacement gradient measured between two frames.
 
-    Attributes
-    ----------
-    method : str
-        One of :data:`METHODS`.
-    tessellation : Tessellation
-        Tessellation of the before frame.
-    displacement : ndarray, shape (N, 2)
-        u = pos_after - pos_before [m].
-    gradient : ndarray, shape (N, 2, 2)
-        Per-disk gradient G_ij = du_i/dx_j (dimensionless; NaN where undefined).
+    Attributes:
+        method: one of :data:`METHODS` (str).
+        tessellation: tessellation of the before frame (Tessellation).
+        displacement: u = pos_after - pos_before [m] (ndarray, shape (N, 2)).
+        gradient: per-disk gradient G_ij = du_i/dx_j (dimensionless; NaN where undefined)
+            (ndarray, shape (N, 2, 2)).
     """
 
     method: str
@@ -313,18 +264,14 @@ class StrainField:
     def mean(self, mask: np.ndarray | None = None) -> np.ndarray:
         """Mean gradient over disks, weighted by their mesh area.
 
-        Parameters
-        ----------
-        mask : ndarray of bool, shape (N,), optional
-            Disks to include (default: all with a defined gradient; undefined ones are
-            always left out).
+        Args:
+            mask: disks to include (default: all with a defined gradient; undefined ones are
+                always left out) (ndarray of bool, shape (N,), optional).
 
-        Returns
-        -------
-        ndarray, shape (2, 2)
-            sum_A V_A G^A / sum_A V_A, V_A = ``tessellation.mesh_area`` [m^2]
-            (dimensionless). For ``"delaunay"`` and ``"voronoi"`` over all disks this is
-            the area mean of the P1 gradient over the disk mesh.
+        Returns:
+            ndarray, shape (2, 2): sum_A V_A G^A / sum_A V_A, V_A = ``tessellation.mesh_area`` [m^2]
+                (dimensionless). For ``"delaunay"`` and ``"voronoi"`` over all disks this is
+                the area mean of the P1 gradient over the disk mesh.
         """
         ok = np.isfinite(self.gradient).all(axis=(1, 2))
         if mask is not None:
@@ -338,23 +285,18 @@ def measure_strain(before: Frame, after: Frame, method: str = "delaunay",
                    top_gap: float = 0.0) -> StrainField:
     """Per-disk strain increment between two frames of the same disks.
 
-    Parameters
-    ----------
-    before, after : Frame
-        The two rest states (same disks in the same order, unwrapped positions).
-    method : {"delaunay", "voronoi", "paper"}
-        Module docstring.
-    weights : {"kite", "barycentric"}
-        Triangle weights of the ``"delaunay"`` method.
-    gamma : float, optional
-        Area fraction of the ``"paper"`` method (default :func:`area_fraction`).
-    top_gap : float
-        Gap [m] above the highest disk of the top closing line
-        (:meth:`Tessellation.from_frame`).
+    Args:
+        before, after: the two rest states (same disks in the same order,
+            unwrapped positions) (Frame).
+        method: module docstring ({"delaunay", "voronoi", "paper"}).
+        weights: triangle weights of the ``"delaunay"`` method ({"kite", "barycentric"}).
+        gamma: area fraction of the ``"paper"`` method (default
+            :func:`area_fraction`) (float, optional).
+        top_gap: gap [m] above the highest disk of the top closing line
+            (:meth:`Tessellation.from_frame`) (float).
 
-    Returns
-    -------
-    StrainField
+    Returns:
+        The StrainField.
     """
     if method not in METHODS:
         raise StrainError(f"strain: method must be one of {METHODS}, got {method!r}")

@@ -70,45 +70,34 @@ class Tessellation:
     Build it with :meth:`from_points` or :meth:`from_frame`; the boundary closure is
     described in the module docstring. E Voronoi neighbour pairs, T disk-mesh triangles.
 
-    Attributes
-    ----------
-    width : float
-        x period [m].
-    top : float
-        Height of the top closing line [m]; the tessellated region is
-        ``[0, width) x [0, top]``.
-    pos : ndarray, shape (N, 2)
-        Centres as given (unwrapped) [m].
-    area : ndarray, shape (N,)
-        Voronoi cell area [m^2]; sums to ``width * top``.
-    mesh_area : ndarray, shape (N,)
-        Part of the cell inside the disk mesh, the sum of the cell's kites in
-        :attr:`kite` [m^2].
-    base_length, top_length : ndarray, shape (N,)
-        Length of the cell edge on the base line / on the top line (0 if none) [m].
-    pairs : ndarray of int64, shape (E, 2)
-        Voronoi neighbours (i, j) among the disks, i < j (i == j only for a disk next to
-        its own image in a box less than about two cells wide), each listed once;
-        Delaunay edges whose Voronoi edge has zero length (cocircular points) are left
-        out. Neighbours across the base or top line are the boundary lengths below.
-    shift : ndarray of int64, shape (E,)
-        Periodic shift s of j relative to i (module docstring).
-    branch : ndarray, shape (E, 2)
-        Centre-to-centre vector ``pos[j] + s * (width, 0) - pos[i]`` [m].
-    length : ndarray, shape (E,)
-        Length of the shared Voronoi edge [m].
-    mesh_length : ndarray, shape (E,)
-        Part of that edge inside the disk mesh [m].
-    tri : ndarray of int64, shape (T, 3)
-        Disk-mesh triangles, counter-clockwise, each listed once.
-    tri_shift : ndarray of int64, shape (T, 3)
-        Periodic shift of each vertex (0 for the first vertex): the vertices are at
-        ``pos[tri] + tri_shift[..., None] * (width, 0)``, consistent unwrapped coordinates.
-    tri_area : ndarray, shape (T,)
-        Triangle areas [m^2].
-    kite : ndarray, shape (T, 3)
-        Signed Voronoi area of each vertex's cell inside the triangle [m^2]; rows sum to
-        :attr:`tri_area`, and per disk they sum to :attr:`mesh_area`.
+    Attributes:
+        width: x period [m] (float).
+        top: height of the top closing line [m]; the tessellated region is
+            ``[0, width) x [0, top]`` (float).
+        pos: centres as given (unwrapped) [m] (ndarray, shape (N, 2)).
+        area: Voronoi cell area [m^2]; sums to ``width * top`` (ndarray, shape (N,)).
+        mesh_area: part of the cell inside the disk mesh, the sum of the cell's kites in
+            :attr:`kite` [m^2] (ndarray, shape (N,)).
+        base_length, top_length: length of the cell edge on the base line / on the top line (0 if
+            none) [m] (ndarray, shape (N,)).
+        pairs: Voronoi neighbours (i, j) among the disks, i < j (i == j only for a disk next to its
+            own image in a box less than about two cells wide), each listed once; Delaunay edges
+            whose Voronoi edge has zero length (cocircular points) are left out (ndarray of int64,
+            shape (E, 2)). Neighbours across the base or top line are the boundary lengths below.
+        shift: periodic shift s of j relative to i (module docstring)
+            (ndarray of int64, shape (E,)).
+        branch: centre-to-centre vector ``pos[j] + s * (width, 0) - pos[i]``
+            [m] (ndarray, shape (E, 2)).
+        length: length of the shared Voronoi edge [m] (ndarray, shape (E,)).
+        mesh_length: part of that edge inside the disk mesh [m] (ndarray, shape (E,)).
+        tri: disk-mesh triangles, counter-clockwise, each listed once
+            (ndarray of int64, shape (T, 3)).
+        tri_shift: periodic shift of each vertex (0 for the first vertex): the vertices are at
+            ``pos[tri] + tri_shift[..., None] * (width, 0)``, consistent unwrapped coordinates
+            (ndarray of int64, shape (T, 3)).
+        tri_area: triangle areas [m^2] (ndarray, shape (T,)).
+        kite: signed Voronoi area of each vertex's cell inside the triangle [m^2]; rows sum to
+            :attr:`tri_area`, and per disk they sum to :attr:`mesh_area` (ndarray, shape (T, 3)).
     """
 
     width: float
@@ -174,17 +163,13 @@ class Tessellation:
     def from_frame(cls, frame: Frame, top_gap: float = 0.0) -> "Tessellation":
         """Tessellate the disk centres of a Frame.
 
-        Parameters
-        ----------
-        frame : Frame
-            The snapshot (its ``pos`` (N, 2) [m] and ``radius`` (N,) [m] are used).
-        top_gap : float, optional
-            Gap [m] between the top of the highest disk, max(y + a), and the top closing
-            line; 0 (default) puts the line on top of the highest disk.
+        Args:
+            frame: the snapshot (its ``pos`` (N, 2) [m] and ``radius`` (N,) [m] are used).
+            top_gap: gap [m] between the top of the highest disk, max(y + a), and the top closing
+                line; 0 (default) puts the line on top of the highest disk (float, optional).
 
-        Returns
-        -------
-        Tessellation
+        Returns:
+            The Tessellation.
         """
         highest = np.max(frame.pos[:, 1] + frame.radius)
         return cls.from_points(frame.pos, frame.width,
@@ -194,25 +179,18 @@ class Tessellation:
     def from_points(cls, pos, width: float, top_gap: float | None = None) -> "Tessellation":
         """Tessellate N points in the strip periodic in x above the base y = 0.
 
-        Parameters
-        ----------
-        pos : array_like, shape (N, 2)
-            Centres [m], unwrapped or not in x; every y must be > 0.
-        width : float
-            x period [m].
-        top_gap : float, optional
-            Gap [m] between the highest centre and the top closing line, > 0. Default:
-            half the mean spacing ``sqrt(width * max(y) / N)``.
+        Args:
+            pos: centres [m], unwrapped or not in x; every y must be > 0 (array_like, shape (N, 2)).
+            width: x period [m] (float).
+            top_gap: gap [m] between the highest centre and the top closing line, > 0
+                (float, optional). Default: half the mean spacing ``sqrt(width * max(y) / N)``.
 
-        Returns
-        -------
-        Tessellation
+        Returns:
+            The Tessellation.
 
-        Raises
-        ------
-        TessellationError
-            For a non-positive width or gap, fewer than 3 points, non-finite values,
-            points on or below the base, or coincident points.
+        Raises:
+            TessellationError: for a non-positive width or gap, fewer than 3 points, non-finite
+                values, points on or below the base, or coincident points.
         """
         pos = np.array(pos, dtype=float).reshape(-1, 2)
         n = len(pos)
