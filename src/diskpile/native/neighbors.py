@@ -62,6 +62,17 @@ def _sort_row(keys, a, b, c, lo, hi):
 
 
 @jit()
+def _wrap_cell(g, n):
+    """(the cell index g of a row of n cells wrapped into [0, n), the image shift -1, 0 or
+    1 it took); g lies in [-1, n]."""
+    if g < 0:
+        return g + n, -1
+    if g >= n:
+        return g - n, 1
+    return g, 0
+
+
+@jit()
 def _build_cells(pos, radius, width, height, skin, capacity):
     """Cell-list pair search; returns (count, pairs, shift); count > capacity on overflow."""
     n = pos.shape[0]
@@ -100,25 +111,10 @@ def _build_cells(pos, radius, width, height, skin, capacity):
     for i in range(n):
         start = count
         for dxc in range(-1, 2):
-            gx = cx[i] + dxc
-            sx = 0
-            if gx < 0:
-                gx += nx
-                sx = -1
-            elif gx >= nx:
-                gx -= nx
-                sx = 1
+            gx, sx = _wrap_cell(cx[i] + dxc, nx)
             for dyc in range(-1, 2):
-                gy = cy[i] + dyc
-                sy = 0
-                if height > 0.0:
-                    if gy < 0:
-                        gy += ny
-                        sy = -1
-                    elif gy >= ny:
-                        gy -= ny
-                        sy = 1
-                elif gy < 0 or gy >= ny:
+                gy, sy = _wrap_cell(cy[i] + dyc, ny)
+                if height <= 0.0 and sy != 0:     # y not periodic: no image cells
                     continue
                 c = gx * ny + gy
                 for q in range(head[c], head[c + 1]):
