@@ -37,7 +37,9 @@ silently fitted.
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -149,7 +151,7 @@ def _tensor(before: Frame, afters: dict[str, Frame], geo: analysis.Geometry, e: 
     err_a = elastic.jackknife([p[0] for p in loo], full[0])
     err_b = elastic.jackknife([p[1] for p in loo], full[1])
     a, b = elastic.debias(full[0], err_a), tensor.debias_shear(full[1], err_b)
-    raw = [tensor.combine(*p, e) for p in loo]
+    raw = [tensor.combine(*p, e) for p in loo]  # type: ignore[call-arg]  # *p: 3 estimates
     # Maxwell-Betti without a continuum model: Pi_a e / (dg sum m u_y of case c)
     pi_a = _virial_x(afters["gravity"], col, geo.columns) - _virial_x(before, col, geo.columns)
     muy = before.mass * (afters["lateral"].pos[:, 1] - before.pos[:, 1])
@@ -218,7 +220,7 @@ def _case_facts(before: Frame, after: Frame, law, options: Options) -> dict:
                                  * ch["contacts_before"])}
 
 
-def measure(paths: dict[str, Path | str], options: Options = Options()) -> dict:
+def measure(paths: Mapping[str, Path | str], options: Options = Options()) -> dict:
     """The tensor of the three cases' run files ({case: run file}, :func:`run_cases`).
 
     Returns:
@@ -358,7 +360,7 @@ def _cell(d: dict, key: str) -> str:
     {mean, sem, ...}), in the style of the reports; "-" where absent."""
     from .report.page import value_error
 
-    v = d.get(key)
+    v: Any = d.get(key)
     if isinstance(v, dict):
         v, e = v.get("mean"), v.get("sem")
     else:
@@ -424,6 +426,7 @@ def run_ensemble(out, seeds, jobs: int = 1, options: Options = Options(), *,
     # the network's statistics over the piles where its solves hold (a load can drive a
     # mechanism of a network: that pile's DEM numbers still count)
     solved = [p for p in kept if "error" not in p["frozen_network"]]
+    summary: dict           # of mixed values
     summary = {c: summarise([p[c] for p in (solved if c in COLUMNS[1::2] else kept)])
                for c in COLUMNS + ("fabric",)
                if all(p.get(c) for p in (solved if c in COLUMNS[1::2] else kept))}

@@ -30,11 +30,12 @@ import math
 import re
 import sys
 import tomllib
-from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from collections.abc import Callable, Mapping
+from dataclasses import Field, dataclass, field, fields
 from os import PathLike
 from pathlib import Path
-from typing import Any, ClassVar, Literal, TypeVar, get_args, get_origin, get_type_hints
+from typing import (TYPE_CHECKING, Any, ClassVar, Literal, TypeVar, get_args, get_origin,
+                    get_type_hints)
 
 from diskpile.errors import DiskpileError
 from diskpile.law import ContactLaw
@@ -177,7 +178,7 @@ def _check_range(value: Any, bound: Range, name: str) -> None:
         raise ConfigError(f"{name} = {value!r}: must be {bound}")
 
 
-_hints = functools.cache(get_type_hints)
+_hints: Callable[[Any], dict[str, Any]] = functools.cache(get_type_hints)
 
 
 class Section:
@@ -187,6 +188,8 @@ class Section:
     """
 
     key: ClassVar[str]
+    if TYPE_CHECKING:       # what the subclasses' @dataclass adds, for fields(self)
+        __dataclass_fields__: ClassVar[dict[str, Field[Any]]]
 
     def __post_init__(self) -> None:
         hints = _hints(type(self))
@@ -667,7 +670,8 @@ class RunConfig(Section):
 S = TypeVar("S", bound=Section)
 
 
-def from_dict(data: Mapping[str, Any], cls: type[S] = RunConfig) -> S:
+# mypy rejects a default for a parameter typed by a TypeVar (python/mypy#3737)
+def from_dict(data: Mapping[str, Any], cls: type[S] = RunConfig) -> S:  # type: ignore[assignment]
     """Build the section ``cls`` (by default a whole :class:`RunConfig`) from nested mappings.
 
     Missing keys take their defaults; unknown keys, wrong types and out-of-range values raise

@@ -31,6 +31,7 @@ def overlaps(state: State) -> tuple[np.ndarray, np.ndarray]:
     """Overlaps [m] of the listed pairs (P,) and of each disk with the base (N,) (0 where
     apart)."""
     nb = state.neighbors
+    assert nb is not None                       # a stepped State has its list
     i, j = nb.pairs[:, 0], nb.pairs[:, 1]
     d = state.pos[j] + nb.shift * state.box.periods - state.pos[i]
     delta = np.maximum(state.radius[i] + state.radius[j] - np.hypot(d[:, 0], d[:, 1]), 0.0)
@@ -44,6 +45,7 @@ def overlaps(state: State) -> tuple[np.ndarray, np.ndarray]:
 def contacts_per_disk(state: State) -> np.ndarray:
     """(N,) number of force-carrying contacts (fn > 0) of each disk, base included."""
     c = state.contacts
+    assert c is not None and state.neighbors is not None    # a stepped State has both
     pairs = state.neighbors.pairs[c.fn > 0]
     return np.bincount(pairs.ravel(), minlength=state.n) + (c.fn_base > 0)
 
@@ -51,6 +53,7 @@ def contacts_per_disk(state: State) -> np.ndarray:
 def contact_force_magnitudes(state: State) -> np.ndarray:
     """|f| [N] of every force-carrying contact (fn > 0), the pairs' then the base's."""
     c = state.contacts
+    assert c is not None                        # a stepped State has its forces
     return np.concatenate([np.hypot(c.fn, c.ft)[c.fn > 0],
                            np.hypot(c.fn_base, c.ft_base)[c.fn_base > 0]])
 

@@ -41,6 +41,8 @@ def release_positions(radii: np.ndarray, floor: float, width: float, band: float
     Raises:
         ConfigError: naming ``deposition.band_dmax`` when the band is too crowded.
     """
+    placed: list[tuple[float, float]]
+    prad: list[float]
     placed, prad = [], []
     out = np.empty((len(radii), 2))
     for k, r in enumerate(radii):

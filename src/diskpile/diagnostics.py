@@ -54,6 +54,7 @@ def diagnostics(state: State, law: ContactLaw, gravity) -> Diagnostics:
 
     ``gravity`` is g [m/s^2] along -y or a vector (gx, gy), as for the engine."""
     c = state.contacts
+    assert c is not None and state.neighbors is not None    # a stepped State has both
     delta, dbase = contacts.overlaps(state)
     touch = delta > 0
     btouch = dbase > 0

@@ -67,7 +67,7 @@ def pile(cfg: RunConfig, folder: Path, options: Options = Options(), quiet: bool
         if cached_analysis(outcome.path, rep, options) is None or \
                 not (rep / "report.html").exists():
             write_report(outcome.path, rep, options)
-        return status, cached_analysis(outcome.path, rep, options)[0]
+        return status, cached_analysis(outcome.path, rep, options)[0]  # type: ignore[index]  # written
     cache = folder / "analysis"
     cached = cached_analysis(outcome.path, cache, options)
     if cached is not None:
@@ -495,7 +495,7 @@ def run_ensemble(cfg: RunConfig, out, seeds, jobs: int = 1, dt: float | None = N
     piles = [plain(done[s][1]) for s in seeds]
     kept, excluded = elastic_piles(dict(zip(seeds, piles)))
     rows = binned_rows(kept, options.slice_dmax)
-    summary = summarise(kept)
+    summary: dict = summarise(kept)         # then values of other kinds
     summary.update(pooled=pooled(kept), voigt_decomposition=voigt_decomposition(kept),
                    seeds=seeds,
                    piles={str(s): p for s, p in zip(seeds, piles)},
@@ -503,6 +503,8 @@ def run_ensemble(cfg: RunConfig, out, seeds, jobs: int = 1, dt: float | None = N
                    config=cfg.to_dict(), version=__version__, slices=rows)
     figs = make_figures(None, mean_results(kept), rows, out / "figures", PROFILE_FIGURES)
     captions = _captions(summary, options.slice_dmax)
+    md_extra: list[str]
+    html_extra: list[str]
     md_extra, html_extra = [], []
     complete = all(done[s][0] == "complete" for s in seeds)
     if elastic and complete:

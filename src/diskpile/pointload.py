@@ -92,7 +92,7 @@ def _base_forces(frame: Frame) -> np.ndarray:
 
 
 def profile(dx: np.ndarray, df: np.ndarray, force: float, width: float, bin_width: float
-            ) -> tuple[np.ndarray, np.ndarray]:
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Binned traction profile of base force increments.
 
     Args:

@@ -36,6 +36,7 @@ import math
 import time
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from tqdm import tqdm
@@ -48,7 +49,7 @@ from .deposit import draw_radii, release_positions
 from .diagnostics import Diagnostics, diagnostics
 from .errors import Interrupted
 from .native import Engine
-from .relax import rest_criteria
+from .relax import RestCriteria, rest_criteria
 from .runctl import RUN_FILE, RunError, RunLock, stop_on_signals
 from .runfile import Run, load_run, remove_stale_temporaries, write_run
 from .stages import BY_NAME, STAGES, STORED, Deposit, Perturb, Relax, checked_stages
@@ -203,7 +204,7 @@ class Experiment:
         self.stages = checked_stages(stages, start)
         self.start = start
         self.carry = dict(carry or {})
-        self.rest = None
+        self.rest: RestCriteria | None = None
         self.toml = config_mod.dumps(cfg)
         self.law = cfg.contact_law()
         self.observers: list[Observer] = [Checkpoints(cfg.output.checkpoint_every)]
@@ -287,6 +288,7 @@ class Experiment:
         self.diag = {k: list(v) for k, v in old.diagnostics.items()}
         if self.progress.stage == "deposit":
             self.radii = draw_radii(self.cfg, np.random.default_rng([self.cfg.seed, 0]))
+        assert old.current is not None      # a running run file is a checkpoint: it has one
         self.engine = self._engine(old.current)
 
     def _gravity(self):
@@ -487,7 +489,8 @@ def run_case(cfg: RunConfig, out, start: State, carry: dict, quiet: bool = False
     or with ``lammps`` (keyword arguments of :class:`diskpile.lammps.LammpsExperiment`) on
     LAMMPS from its ``restart`` file of ``start`` (``point``: the point load's disk and
     force, :func:`point_load`)."""
-    kw = dict(stages=("perturb", "relax_after"), start=start, carry=carry, quiet=quiet)
+    kw: dict[str, Any] = dict(stages=("perturb", "relax_after"), start=start, carry=carry,
+                              quiet=quiet)
     if lammps is None:
         return Experiment(cfg, out, **kw).run()
     from .lammps import LammpsExperiment

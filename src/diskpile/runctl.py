@@ -12,6 +12,7 @@ import contextlib
 import fcntl
 import signal
 import threading
+from collections.abc import Iterator
 from pathlib import Path
 
 from .errors import DiskpileError
@@ -46,11 +47,11 @@ class RunLock:
 
 
 @contextlib.contextmanager
-def stop_on_signals():
+def stop_on_signals() -> Iterator[list[int]]:
     """Within: SIGINT and SIGTERM append their number to the yielded list instead of
     stopping the process (a second SIGINT interrupts at once); in threads other than the
     main one (where handlers cannot be set) the list stays empty."""
-    stop: list = []
+    stop: list[int] = []
     if threading.current_thread() is not threading.main_thread():
         yield stop
         return

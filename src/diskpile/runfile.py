@@ -108,6 +108,7 @@ def contact_list(state: State) -> dict:
         (0, -1)); fn, ft (C,) [N] (ft on i along t = (-n_y, n_x)); xi (C,) spring [m].
     """
     nb, c = state.neighbors, state.contacts
+    assert nb is not None and c is not None     # a stepped State has both
     on = c.fn > 0
     i, j = nb.pairs[on, 0], nb.pairs[on, 1]
     d = state.pos[j] + nb.shift[on] * state.box.periods - state.pos[i]
@@ -137,6 +138,7 @@ def _write_state(group, state: State):
         _put(g, name, getattr(state.neighbors, name))
     for name in _CONTACT_ARRAYS:
         _put(g, name, getattr(state.contacts, name))
+    assert state.neighbors is not None          # a stepped State has its list
     g.attrs.update(skin=state.neighbors.skin, time=state.time, step=state.step,
                    box_width=state.box.width, box_height=state.box.height or 0.0)
     cg = group.create_group("contacts")
@@ -230,7 +232,8 @@ def _read_state(group, arrays, path) -> State:
     at = g.attrs
     box = Box(float(at["box_width"]), float(at["box_height"]) or None)
     return State(box=box, **{n: a[n] for n in _STATE_ARRAYS},
-                 neighbors=Neighbors(*(a[n] for n in _NEIGHBOR_ARRAYS), float(at["skin"])),
+                 # mypy takes the unpacked generator for all of Neighbors' fields
+                 neighbors=Neighbors(*(a[n] for n in _NEIGHBOR_ARRAYS), float(at["skin"])),  # type: ignore[call-arg]
                  contacts=ContactForces(*(a[n] for n in _CONTACT_ARRAYS)),
                  time=float(at["time"]), step=int(at["step"]))
 

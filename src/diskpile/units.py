@@ -118,4 +118,5 @@ class Units:
 
 def _as_float(value: ArrayLike) -> float | np.ndarray:
     """A Python float for a scalar, a float64 array (same shape) otherwise."""
-    return np.asarray(value, dtype=float) if np.ndim(value) else float(value)
+    # a 0-d value is a real number here (ArrayLike admits complex, float() does not)
+    return np.asarray(value, dtype=float) if np.ndim(value) else float(value)  # type: ignore[arg-type]

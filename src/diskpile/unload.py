@@ -508,7 +508,7 @@ def predict(piles: list[dict], key: str = "onset_dissipation") -> dict:
     intercept, r (Pearson), loo_rms (the rms error of each pile's onset predicted from the
     others' fit), spread (the onsets' own std, the error of predicting their mean), n}}.
     A predictor predicts where ``loo_rms`` falls clearly below ``spread``."""
-    out = {}
+    out: dict[str, dict[str, float]] = {}
     for name in PREDICTORS:
         pts = np.array([(p["predictors"].get(name, math.nan), p[key]) for p in piles
                         if p.get(key) is not None], float).reshape(-1, 2)

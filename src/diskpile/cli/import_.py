@@ -65,8 +65,9 @@ def run(args: argparse.Namespace) -> int:
         after = imports.read_arrays(args.after[0], cfg, g * cfg.perturb.factor)
     else:
         cols = imports.columns(args.columns)
-        before = imports.read_lammps(*args.before, cfg, g, cols)
-        after = imports.read_lammps(*args.after, cfg, g * cfg.perturb.factor, cols)
+        # mypy takes the unpacked paths (argparse's, nargs=2) for all the parameters
+        before = imports.read_lammps(*args.before, cfg, g, cols)  # type: ignore[call-arg]
+        after = imports.read_lammps(*args.after, cfg, g * cfg.perturb.factor, cols)  # type: ignore[call-arg]
     path = imports.write(cfg, before, after, args.out,
                          {"before": args.before, "after": args.after}, args.kind)
     print(f"wrote {path}: {before.n} disks, g {before.gravity:g} -> {after.gravity:g} m/s^2")

@@ -213,6 +213,7 @@ class Deck:
 
     def _write_start(self) -> str:
         s = self.start
+        assert s is not None            # called for a deck with a start state only
         if s.box.width != self.cfg.box_width or not s.box.has_base:
             raise DeckError(f"the start state's box (width {s.box.width:.6g} m) is not the "
                             f"configuration's ({self.cfg.box_width:.6g} m with a base)")
@@ -313,24 +314,24 @@ class Deck:
         ]
 
     def _rest(self, stage: Stage) -> list[str]:
-        rule, stage = self.cfg.relax, stage.name
+        rule, name = self.cfg.relax, stage.name
         n_hold = 1 + _checks(rule.hold_time, self.every_time)
         n_max = math.floor(rule.max_time / self.every_time + 1e-9)
         return [
             "variable n equal 0", "variable nh equal 0",
             "variable status string not_at_rest",
             self._run(),
-            f"label {stage}_check",
+            f"label {name}_check",
             "variable n equal $(v_n+1)",
             "variable nh equal $(v_ok*(v_nh+1))",
-            self._report(stage),
+            self._report(name),
             f'if "${{nh}} >= {n_hold}" then "variable status string at_rest" '
-            f'"jump SELF {stage}_done"',
-            f'if "${{n}} > {n_max}" then "jump SELF {stage}_done"',
+            f'"jump SELF {name}_done"',
+            f'if "${{n}} > {n_max}" then "jump SELF {name}_done"',
             self._run(),
-            f"jump SELF {stage}_check",
-            f"label {stage}_done",
-            f'print "@stage {stage} ${{status}} $(step) $(time:%.17g) $(v_g:%.17g)"',
+            f"jump SELF {name}_check",
+            f"label {name}_done",
+            f'print "@stage {name} ${{status}} $(step) $(time:%.17g) $(v_g:%.17g)"',
         ]
 
     def _perturb(self, stage: Stage) -> list[str]:

@@ -78,7 +78,7 @@ def command_line(np_: int = 1, command: str | None = None) -> list[str]:
         if None in found:
             raise LammpsError(f"LAMMPS not found (no {'mpirun' if found[0] is None else 'lmp'}"
                               f" beside {sys.executable} or on PATH): {INSTALL_HINT}")
-        return [found[0], "-np", str(np_), found[1]]
+        return [found[0], "-np", str(np_), found[1]]  # type: ignore[list-item]  # None raised
     parts = shlex.split(command.replace("{np}", str(np_)))
     if not parts or shutil.which(parts[0]) is None:
         raise LammpsError(f"LAMMPS launcher {command!r} not found: {INSTALL_HINT}")
@@ -156,6 +156,8 @@ class LammpsExperiment:
                 if old.status != "running":
                     return old
             done = self._resume_point()
+            marks: dict
+            diag: dict
             if done is None and self.restart_from is not None:
                 marks, diag = {}, {k: [] for k in DIAG_KEYS}
                 self.folder.mkdir(parents=True, exist_ok=True)
@@ -309,12 +311,13 @@ class LammpsExperiment:
         cfg = self.cfg
         law = cfg.contact_law()
         # LAMMPS counts steps and time from its data file, or on from a restart's
+        # (the ignores: a run not fresh, or one from a restart, has a start state)
         fresh = self.start is None or self.restart_from is not None
-        t0 = 0.0 if fresh else self.start.time
-        s0 = 0 if fresh else self.start.step
+        t0 = 0.0 if fresh else self.start.time  # type: ignore[union-attr]
+        s0 = 0 if fresh else self.start.step  # type: ignore[union-attr]
         prev = {"step": 0, "time": 0.0, "wall": 0.0, "gravity": deck.g0}
         if self.restart_from is not None:
-            prev.update(step=self.start.step, time=self.start.time)
+            prev.update(step=self.start.step, time=self.start.time)  # type: ignore[union-attr]
         load = self._load_attrs()
         results, stored = {}, dict(self.carry)
         n_disks = cfg.particles.n if self.start is None else self.start.n

@@ -59,7 +59,7 @@ def compare(native: Run, lammps: Run, options: Options = Options()) -> dict:
         plus ``profiles``: the largest difference of the slice profiles of dsigma22 and dE22,
         each over the largest |value| of its native profile.
     """
-    out = {}
+    out: dict[str, dict] = {}
     for name, stage in (("before", "relax"), ("after", "relax_after")):
         a, b = native.stages[name].state, lammps.stages[name].state
         fa, fb = _forces(a), _forces(b)

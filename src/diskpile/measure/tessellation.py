@@ -257,14 +257,14 @@ def _extended_points(folded: np.ndarray, width: float, top: float,
     of those within ``margin`` of the base or the top line."""
     n = len(folded)
     ncol = int(np.ceil(margin / width))
-    xy, src, col = [folded], [np.arange(n)], [np.zeros(n, np.int64)]
+    xys, srcs, cols = [folded], [np.arange(n)], [np.zeros(n, np.int64)]
     for k in (c for c in range(-ncol, ncol + 1) if c != 0):
         x = folded[:, 0] + k * width
         sel = np.flatnonzero((x >= -margin) & (x <= width + margin))
-        xy.append(np.stack([x[sel], folded[sel, 1]], axis=1))
-        src.append(sel)
-        col.append(np.full(len(sel), k, np.int64))
-    xy, src, col = np.concatenate(xy), np.concatenate(src), np.concatenate(col)
+        xys.append(np.stack([x[sel], folded[sel, 1]], axis=1))
+        srcs.append(sel)
+        cols.append(np.full(len(sel), k, np.int64))
+    xy, src, col = np.concatenate(xys), np.concatenate(srcs), np.concatenate(cols)
     base = np.flatnonzero(xy[:, 1] < margin)
     high = np.flatnonzero(top - xy[:, 1] < margin)
     mirrors = np.concatenate([xy[base] * [1, -1], np.stack([xy[high, 0],

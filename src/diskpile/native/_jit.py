@@ -27,7 +27,8 @@ from numba.extending import intrinsic
 #: with 2 threads (1.6 s against 28 ms for 2,000 steps) and numba's workqueue 28x. A
 #: NUMBA_THREADING_LAYER set by the user still wins.
 if "NUMBA_THREADING_LAYER" not in os.environ:
-    numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
+    # numba.config's options are set at import from the environment: not declared
+    numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]  # type: ignore[attr-defined]
 
 #: LLVM fast-math flags: none. Even fused multiply-add contraction alone is applied
 #: differently to the serial and the multithreaded loops and breaks their bit-identical
@@ -52,7 +53,8 @@ def jit(parallel: bool = False, noalias: bool = False):
     """``numba.njit`` with the project's options (cached, NumPy error model); with
     ``noalias``, the caller promises that no two array arguments overlap (see
     :class:`_NoAlias`)."""
-    return njit(cache=True, error_model="numpy", parallel=parallel, fastmath=FASTMATH,
+    # mypy matches the **dict's value type (the pipeline class) against every keyword
+    return njit(cache=True, error_model="numpy", parallel=parallel, fastmath=FASTMATH,  # type: ignore[call-overload]
                 **({"pipeline_class": _NoAlias} if noalias else {}))
 
 
@@ -80,4 +82,4 @@ def _fma_python(a: float, b: float, c: float) -> float:
 
 #: ``a * b + c`` rounded once: the intrinsic in compiled kernels, its exact Python twin when
 #: numba's JIT is disabled (the intrinsic cannot run as Python)
-fma = _fma_python if numba.config.DISABLE_JIT else _fma
+fma = _fma_python if numba.config.DISABLE_JIT else _fma  # type: ignore[attr-defined]  # (as above)

@@ -58,6 +58,10 @@ class Engine:
         threads: 1 runs the serial kernel; more runs the multithreaded twin (same bits).
     """
 
+    _image: np.ndarray          # copies of the State's, set by name in __init__
+    _mass: np.ndarray
+    _inertia: np.ndarray
+
     def __init__(self, state: State, law: ContactLaw, dt: float, gravity: float = 10.0,
                  skin: float | None = None, threads: int = 1,
                  skin_min: float | None = None):
@@ -114,6 +118,7 @@ class Engine:
             self._compute_forces()
         else:
             c = state.contacts
+            assert c is not None        # a State with its list has the list's forces
             self.nlist.restore(nb.pairs, nb.shift, nb.xi, c.fn, c.ft, nb.ref_pos, nb.skin,
                                self._nchunk())
             self._xi_base = nb.xi_base.copy()
@@ -132,7 +137,8 @@ class Engine:
 
     def _nchunk(self) -> int:
         """Chunks of disks, one per thread actually used."""
-        return max(1, min(self.threads, numba.config.NUMBA_NUM_THREADS))
+        # numba.config's options are set at import from the environment: not declared
+        return max(1, min(self.threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
 
     @property
     def dt(self) -> float:
@@ -222,7 +228,7 @@ class Engine:
         """
         left = int(nsteps)
         if self.threads > 1:
-            numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))
+            numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
         sized = self.nlist.sized_skin(self._vel, self.dt)
         if left > 0 and self._phase == loop.AT_STEP and self.skin > 2.0 * sized:
             self._rebuild(sized)        # slowed down: a thinner skin lists fewer pairs

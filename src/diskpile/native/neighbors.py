@@ -239,12 +239,19 @@ class NeighborList:
         idx: the :class:`~diskpile.native.layout.PairIndex` for ``nchunk`` threads.
     """
 
+    # each is None only until the first restore() or rebuild(), which Engine() makes
+    pairs: np.ndarray
+    shift: np.ndarray
+    ref: np.ndarray
+    prs: layout.PairState
+    idx: layout.PairIndex
+
     def __init__(self, radius, mass, law, width: float, height: float, skin_max: float,
                  skin_min: float):
         self.radius, self.mass, self.law = radius, mass, law
         self.width, self.height = float(width), float(height)
         self.skin_max, self.skin_min = float(skin_max), float(skin_min)
-        self.pairs = self.shift = self.ref = self.prs = self.idx = None
+        self.pairs = self.shift = self.ref = self.prs = self.idx = None  # type: ignore[assignment]
         self.skin = self.skin_max
 
     def sized_skin(self, vel, dt: float) -> float:

@@ -30,6 +30,7 @@ __all__ = ["FIGURES", "CAPTIONS", "PAPER_LINES", "PROFILE_FIGURES", "fig_contact
            "make_figures", "save", "voronoi_cells"]
 
 DPI = 150
+RC: dict                # (matplotlib's rc_context wants its keys' literal type)
 RC = {"font.size": 11, "axes.labelsize": 12, "axes.titlesize": 12, "legend.fontsize": 9,
       "svg.hashsalt": "diskpile", "path.simplify": False}
 
@@ -596,8 +597,9 @@ def make_figures(before: Frame | None, results: dict, rows: list, out_dir,
     :func:`diskpile.ensemble.binned_rows`, with the ``*_std`` entries drawn as bands and
     error bars), which draw :data:`PROFILE_FIGURES`; ``before`` (the pile's *before*
     frame) is needed by Fig. 1 only."""
-    makers = {"fig1_pile": lambda: fig_pile(before),
-              "fig1b_force_chains": lambda: fig_force_chains(before),
+    # before may be None only where Fig. 1 is not drawn (called lazily, by name)
+    makers = {"fig1_pile": lambda: fig_pile(before),  # type: ignore[arg-type]
+              "fig1b_force_chains": lambda: fig_force_chains(before),  # type: ignore[arg-type]
               "fig2_stress": lambda: fig_stress(results, rows),
               "fig3_strain": lambda: fig_strain(results, rows),
               "fig4_stress_strain": lambda: fig_stress_strain(results, rows),

@@ -501,7 +501,7 @@ def _respond(frame: Frame, dg: float, net: Network, sliding: str, extra=None, *,
     rhs = fr[free]
     yf = np.zeros(free.sum())
     fscale = np.linalg.norm(rhs)
-    last = np.inf
+    last: float | np.floating = np.inf
     for _ in range(10):
         r = rhs - sub @ yf
         rn = np.linalg.norm(r)

@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -109,8 +110,8 @@ class Path:
     kt: float
     mu_c: np.ndarray
     r0: np.ndarray
-    bn: object
-    bt: object
+    bn: Any         # scipy.sparse matrices
+    bt: Any
 
     def fn(self, st: PathState) -> np.ndarray:
         """(P,) normal forces kn max(delta, 0) at ``st`` [N]."""
