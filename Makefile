@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 
 DOCS_STAMP := $(VENV)/.docs-installed
 
-.PHONY: docs test lint bench bench-peers reproduce reproduce-ensemble study-convergence study-friction \
+.PHONY: docs test lint typecheck bench bench-peers reproduce reproduce-ensemble study-convergence study-friction \
 	study-precision study-unload clean venv
 
 venv: $(STAMP)
@@ -24,6 +24,10 @@ test: $(STAMP)
 # pyflakes, syntax and line length (pyproject.toml [tool.ruff])
 lint: $(STAMP)
 	$(BIN)/ruff check src tests studies benchmarks docs/tutorials
+
+# the type check of src/diskpile (pyproject.toml [tool.mypy])
+typecheck: $(STAMP)
+	$(BIN)/mypy
 
 # the documentation site into build/site (warnings are errors; the tutorials execute)
 $(DOCS_STAMP): $(STAMP) pyproject.toml
