@@ -197,6 +197,30 @@ def test_interrupted_run_resumes_after_the_last_saved_stage(small_cfg, tmp_path)
             LammpsExperiment(small_cfg, out, quiet=True).run()
 
 
+def test_sigterm_stops_lammps_and_the_run_resumes(small_cfg, tmp_path):
+    """SIGTERM during a LAMMPS run (runctl.stop_on_signals, as the native protocol): the
+    runner stops LAMMPS (its whole process group) and exits 143 with the last saved stage
+    kept, from which the next call resumes."""
+    cfg = tmp_path / "slow.toml"
+    cfg.write_text(SMALL.read_text().replace("hold_time = 0.005", "hold_time = 0.3"))
+    out = tmp_path / "run"
+    args = ["run", str(cfg), "--backend", "lammps", "--quiet", "--out", str(out)]
+    proc = subprocess.Popen([sys.executable, "-m", "diskpile", *args])
+    progress = out / "lammps" / PROGRESS
+    deadline = time.monotonic() + 300
+    while not (progress.exists() and "relax" in json.loads(progress.read_text())["saved"]):
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(60) == 143 and not (out / "run.h5").exists()
+    log = out / "lammps" / "log.lammps"
+    size = log.stat().st_size
+    time.sleep(1.0)
+    assert log.stat().st_size == size, "LAMMPS kept running after the runner stopped"
+    assert "relax" in json.loads(progress.read_text())["saved"]
+    assert main(args) == 0 and load_run(out / "run.h5").status == "complete"
+
+
 @pytest.fixture(scope="module")
 def lammps_pile(small_cfg, tmp_path_factory):
     """The 60-disk pile's whole protocol on LAMMPS (its restart file of "before" is where
