@@ -284,3 +284,28 @@ def test_the_engine_runs_without_jit_bit_identically(tmp_path):
     a, b = np.load(out["python"]), np.load(out["compiled"])
     assert np.count_nonzero(a[-20:]) > 5          # contacts carry force
     np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("n, npairs", [(1, 0), (5, 0), (50, 200), (3000, 9000)])
+def test_csr_index_matches_numpy_sorts(rng, n, npairs):
+    """layout._csr (a counting sort) against the stable argsort and searches it replaced."""
+    i, j = rng.integers(0, n, npairs), rng.integers(0, n, npairs)
+    a, b = np.minimum(i, j), np.maximum(i, j)
+    pairs = np.unique(np.stack([a[a < b], b[a < b]], 1), axis=0).astype(np.int64)
+    pairs = pairs.reshape(-1, 2)
+    row, trow, tcol = layout._csr(pairs, n)
+    want = np.argsort(pairs[:, 1], kind="stable")
+    np.testing.assert_array_equal(row, np.searchsorted(pairs[:, 0], np.arange(n + 1)))
+    np.testing.assert_array_equal(tcol, want)
+    np.testing.assert_array_equal(trow, np.searchsorted(pairs[want, 1], np.arange(n + 1)))
+
+
+def test_state_views_alias_the_engine_and_copies_do_not(rng):
+    from diskpile.native import Engine
+
+    st = random_state(rng, 10, 6, periodic_y=False)
+    eng = Engine(st, ContactLaw(), dt=3.16e-7, gravity=10.0)
+    view, copy = eng.state(copy=False), eng.state()
+    np.testing.assert_array_equal(view.pos, copy.pos)
+    eng.advance(5)
+    assert np.array_equal(view.pos, eng.state().pos) and not np.array_equal(copy.pos, view.pos)

@@ -375,7 +375,7 @@ class Experiment:
                         obs.begin(self, stage)
                     started = stage
                 self.engine.advance(every - self.engine.step % every)
-                state = self.engine.state()
+                state = self.engine.state(copy=False)     # read at once, not kept
                 d = diagnostics(state, self.law, self.engine.gravity)
                 self._record(d)
                 p.wall = time.perf_counter() - wall0

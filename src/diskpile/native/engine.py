@@ -290,19 +290,20 @@ class Engine:
             yield self.diagnostics()
 
     # -- output -------------------------------------------------------------------------
-    def state(self) -> State:
-        """Frozen snapshot of the current state (copies)."""
+    def state(self, copy: bool = True) -> State:
+        """Frozen snapshot of the current state: copies, or with ``copy=False`` views of the
+        engine's own arrays, valid only until the engine moves on (the protocol's checks
+        read them at once; a copy of 10^5 disks costs ~20 ms)."""
         box, nl = self.box, self.nlist
-        return State(box=box, pos=self._pos.copy(), image=self._image.copy(),
-                     vel=self._vel.copy(), theta=self._theta.copy(),
-                     omega=self._omega.copy(), radius=self._radius.copy(),
-                     mass=self._mass.copy(), inertia=self._inertia.copy(),
-                     force=self._force.copy(), torque=self._torque.copy(),
-                     neighbors=Neighbors(nl.pairs.copy(), nl.shift.copy(),
-                                         nl.prs.xi.copy(), self._xi_base.copy(),
-                                         nl.ref.copy(), self.skin),
-                     contacts=ContactForces(nl.prs.fn.copy(), nl.prs.ft.copy(),
-                                            self._fn_base.copy(), self._ft_base.copy()),
+        c = np.copy if copy else (lambda a: a)
+        return State(box=box, pos=c(self._pos), image=c(self._image), vel=c(self._vel),
+                     theta=c(self._theta), omega=c(self._omega), radius=c(self._radius),
+                     mass=c(self._mass), inertia=c(self._inertia), force=c(self._force),
+                     torque=c(self._torque),
+                     neighbors=Neighbors(c(nl.pairs), c(nl.shift), c(nl.prs.xi),
+                                         c(self._xi_base), c(nl.ref), self.skin),
+                     contacts=ContactForces(c(nl.prs.fn), c(nl.prs.ft), c(self._fn_base),
+                                            c(self._ft_base)),
                      time=self._time, step=self._step)
 
     @property

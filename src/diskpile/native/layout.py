@@ -122,9 +122,7 @@ def index(pairs, radius, mass, law, nchunk) -> PairIndex:
     pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
     radius = np.asarray(radius, dtype=np.float64)
     n = len(radius)
-    row = np.searchsorted(pairs[:, 0], np.arange(n + 1))
-    tcol = np.argsort(pairs[:, 1], kind="stable")      # by j, each j's pairs in list order
-    trow = np.searchsorted(pairs[tcol, 1], np.arange(n + 1))
+    row, trow, tcol = _csr(pairs, n)
     return PairIndex(np.ascontiguousarray(pairs[:, 0], dtype=np.uint32),
                      np.ascontiguousarray(pairs[:, 1], dtype=np.uint32),
                      row.astype(np.uint64), trow.astype(np.uint64), tcol.astype(np.uint32),
@@ -146,6 +144,30 @@ def reset_forces(acc, body):
     acc[:, FX] = body[:, 0]
     acc[:, FY] = body[:, 1]
     acc[:, TQ] = 0.0
+
+
+@jit()
+def _csr(pairs, n):
+    """(row, trow, tcol) of an (i, j)-sorted list of ``n`` disks (int64): row[k] the first
+    pair of disk k as i, trow[k] the first of its pairs as j in ``tcol``, the pairs ordered
+    by j, each j's in list order (a counting sort: O(P), where a stable argsort and two
+    searches cost O(P log P), 40 % of a rebuild at 30,000 disks)."""
+    npairs = pairs.shape[0]
+    row = np.zeros(n + 1, np.int64)
+    trow = np.zeros(n + 1, np.int64)
+    for p in range(npairs):
+        row[pairs[p, 0] + 1] += 1
+        trow[pairs[p, 1] + 1] += 1
+    for k in range(n):
+        row[k + 1] += row[k]
+        trow[k + 1] += trow[k]
+    tcol = np.empty(npairs, np.int64)
+    fill = trow[:-1].copy()
+    for p in range(npairs):
+        j = pairs[p, 1]
+        tcol[fill[j]] = p
+        fill[j] += 1
+    return row, trow, tcol
 
 
 @jit()
