@@ -1,5 +1,6 @@
 """The ``diskpile`` command line: ``config show`` / ``config check`` and error reporting."""
 
+import importlib
 import subprocess
 import sys
 
@@ -114,3 +115,13 @@ def test_version_is_the_package_version(capsys):
     from importlib.metadata import version
 
     assert version("diskpile") == diskpile.__version__        # pyproject reads it
+
+
+def test_help_shows_no_developer_paragraphs():
+    """The module docstrings' "Room:" paragraphs (ARCHITECTURE.md) stay out of --help."""
+    from diskpile.cli.main import COMMANDS, user_doc
+
+    assert "Room:" not in run_cli("reproduce", "--help").stdout
+    for _, module_name in COMMANDS:
+        doc = importlib.import_module(module_name).__doc__
+        assert "Room:" in doc and "Room:" not in user_doc(doc)

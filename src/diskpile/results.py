@@ -24,8 +24,6 @@ import math
 from dataclasses import dataclass, replace
 from numbers import Real
 
-import numpy as np
-
 from .errors import DiskpileError
 
 __all__ = ["ENSEMBLE", "ENTRY", "FIELDS", "GROUPS", "HEADLINE", "LADDER", "MEAN_FIELD",
@@ -73,7 +71,10 @@ _PAIRED = "paired delete-one jackknife (the same column left out of the DEM and 
 
 def plain(value):
     """A JSON-ready copy of ``value``: NumPy scalars and arrays to Python numbers and
-    lists, dict keys to str, records with an ``as_dict`` to their dict."""
+    lists, dict keys to str, records with an ``as_dict`` to their dict. (NumPy is
+    imported here, not with the module: the CLI's parser reads this module.)"""
+    import numpy as np
+
     if isinstance(value, dict):
         return {str(k): plain(x) for k, x in value.items()}
     if isinstance(value, (list, tuple)):

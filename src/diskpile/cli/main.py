@@ -61,12 +61,20 @@ def build_parser() -> argparse.ArgumentParser:
                                        required=True)
     for name, module_name in COMMANDS:
         module = importlib.import_module(module_name)
-        summary = (module.__doc__ or "").strip().splitlines()[0]
-        sub = subparsers.add_parser(name, help=summary, description=module.__doc__,
+        doc = user_doc(module.__doc__)
+        summary = doc.strip().splitlines()[0]
+        sub = subparsers.add_parser(name, help=summary, description=doc,
                                     formatter_class=argparse.RawDescriptionHelpFormatter)
         module.add_arguments(sub)
         sub.set_defaults(run=module.run)
     return parser
+
+
+def user_doc(doc: str | None) -> str:
+    """A command module's docstring as its ``--help`` shows it: without the paragraph
+    "Room: ..." that tells developers the module's place (ARCHITECTURE.md)."""
+    paras = (doc or "").split("\n\n")
+    return "\n\n".join(p for p in paras if not p.lstrip().startswith("Room:")).rstrip() + "\n"
 
 
 def main(argv: Sequence[str] | None = None) -> int:

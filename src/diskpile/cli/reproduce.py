@@ -1,13 +1,14 @@
 """Reproduce the paper over an ensemble of piles: one per seed, with mean +- std.
 
   diskpile reproduce [CONFIG] --out DIR [--seeds 8] [--first-seed S] [--dt DT] [--jobs J]
-                     [--slice-dmax 1.5] [--elastic] [--unload [step|ramp]]
-                     [--backend lammps [--np N]]
+                     [--slice-dmax 1.5] [--no-pile-reports] [--elastic]
+                     [--unload [step|ramp]] [--backend lammps [--np N]]
 
 Runs the protocol for seeds S, S+1, ..., S+N-1 (S defaults to CONFIG's seed) in DIR/seed_<s>/
 (resumable: started again, it resumes unfinished piles and reuses finished ones), writes each
-pile's report into DIR/seed_<s>/report/ and the ensemble's DIR/results.json, DIR/slices.csv,
-the profile figures with +-1 std bands in DIR/figures/, DIR/report.md and DIR/report.html.
+pile's report into DIR/seed_<s>/report/ (not with --no-pile-reports) and the ensemble's
+DIR/results.json, DIR/slices.csv, the profile figures with +-1 std bands in DIR/figures/,
+DIR/report.md and DIR/report.html.
 Without CONFIG it uses the built-in defaults (the paper's Table 1). With --elastic, each
 pile's full elastic tensor is measured too (``diskpile elastic``: the shear and lateral
 load cases in DIR/seed_<s>/elastic/, native engine), and DIR/elastic.json and
@@ -49,6 +50,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
     parser.add_argument("--slice-dmax", type=float, default=1.5,
                         help="slice width and fit margins in largest diameters (default 1.5)")
+    parser.add_argument("--no-pile-reports", action="store_true",
+                        help="skip the per-pile reports (a third of an ensemble's time; "
+                             "diskpile report makes one later)")
     parser.add_argument("--elastic", action="store_true",
                         help="also measure each pile's full elastic tensor (diskpile elastic)")
     parser.add_argument("--unload", nargs="?", const="step", choices=("step", "ramp"),
@@ -93,6 +97,7 @@ def run(args: argparse.Namespace) -> int:
     opts = Options(args.slice_dmax, args.slice_dmax, args.slice_dmax)
     summary = run_ensemble(cfg, out, seeds, jobs=args.jobs, dt=args.dt, options=opts,
                            progress=progress, lammps=backend_options(args),
+                           report=not args.no_pile_reports,
                            elastic=args.elastic, unload=args.unload)
     rows = [("quantity", "paper", "mean +- sem (n)", "std")] + table(summary)
     w0, w1, w2 = (max(len(r[i]) for r in rows) for i in range(3))
@@ -117,6 +122,7 @@ def run(args: argparse.Namespace) -> int:
                   f"{on['never']} never)")
         print(f"wrote {out / u['file']} and its figures")
     print(f"wrote {out / 'report.md'}, {out / 'results.json'}, {out / 'slices.csv'} and "
-          f"the figures in {out / 'figures'}; per-pile reports in {out}/seed_<s>/report/")
+          f"the figures in {out / 'figures'}" + ("" if args.no_pile_reports else
+                                                  f"; per-pile reports in {out}/seed_<s>/report/"))
     print(f"report: {out / 'report.html'}")
     return 0 if all(s == "complete" for s in summary["status"].values()) else 1
