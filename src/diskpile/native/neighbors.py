@@ -74,7 +74,13 @@ def _wrap_cell(g, n):
 
 @jit()
 def _build_cells(pos, radius, width, height, skin, capacity):
-    """Cell-list pair search; returns (count, pairs, shift); count > capacity on overflow."""
+    """Cell-list pair search; returns (count, pairs, shift); count > capacity on overflow.
+
+    The disks are binned into cells of side >= 2 r_max + skin and copied into cell order,
+    so the search reads them cell by cell from contiguous memory (read in disk order, a
+    neighbour's position was a cache miss: 3x slower at 30,000 disks); each pair is found
+    once, from its lower disk, then the pairs are put in (i, j) order by a counting sort on
+    i and an insertion sort of each row on j."""
     n = pos.shape[0]
     rmax = radius.max()
     cell = 2.0 * rmax + skin
@@ -99,41 +105,71 @@ def _build_cells(pos, radius, width, height, skin, capacity):
     for c in range(nx * ny):
         head[c + 1] += head[c]
     order = np.empty(n, np.int64)
+    px = np.empty(n)
+    py = np.empty(n)
+    pr = np.empty(n)
     fill = head[:-1].copy()
     for i in range(n):
         c = cx[i] * ny + cy[i]
-        order[fill[c]] = i
+        q = fill[c]
+        order[q] = i
+        px[q] = pos[i, 0]
+        py[q] = pos[i, 1]
+        pr[q] = radius[i]
         fill[c] += 1
+    first = np.empty(capacity, np.int64)
+    second = np.empty(capacity, np.int64)
+    image = np.empty((capacity, 2), np.int64)
+    count = 0
+    for gx0 in range(nx):
+        for gy0 in range(ny):
+            c0 = gx0 * ny + gy0
+            for q in range(head[c0], head[c0 + 1]):
+                i = order[q]
+                xi, yi, ri = px[q], py[q], pr[q]
+                for dxc in range(-1, 2):
+                    gx, sx = _wrap_cell(gx0 + dxc, nx)
+                    for dyc in range(-1, 2):
+                        gy, sy = _wrap_cell(gy0 + dyc, ny)
+                        if height <= 0.0 and sy != 0:     # y not periodic: no image cells
+                            continue
+                        c = gx * ny + gy
+                        for q2 in range(head[c], head[c + 1]):
+                            j = order[q2]
+                            if j <= i:
+                                continue
+                            dx = px[q2] + sx * width - xi
+                            dy = py[q2] + sy * height - yi
+                            cut = ri + pr[q2] + skin
+                            if dx * dx + dy * dy < cut * cut:
+                                if count < capacity:
+                                    first[count] = i
+                                    second[count] = j
+                                    image[count, 0] = sx
+                                    image[count, 1] = sy
+                                count += 1
     pairs = np.empty((capacity, 2), np.int64)
     shift = np.empty((capacity, 2), np.int64)
-    keys = np.empty(capacity, np.int64)
-    count = 0
+    if count > capacity:
+        return count, pairs, shift
+    row = np.zeros(n + 1, np.int64)
+    for p in range(count):
+        row[first[p] + 1] += 1
+    for k in range(n):
+        row[k + 1] += row[k]
+    keys = np.empty(count, np.int64)
+    fill = row[:-1].copy()
+    for p in range(count):
+        i = first[p]
+        r = fill[i]
+        pairs[r, 0] = i
+        pairs[r, 1] = second[p]
+        shift[r, 0] = image[p, 0]
+        shift[r, 1] = image[p, 1]
+        keys[r] = second[p]
+        fill[i] += 1
     for i in range(n):
-        start = count
-        for dxc in range(-1, 2):
-            gx, sx = _wrap_cell(cx[i] + dxc, nx)
-            for dyc in range(-1, 2):
-                gy, sy = _wrap_cell(cy[i] + dyc, ny)
-                if height <= 0.0 and sy != 0:     # y not periodic: no image cells
-                    continue
-                c = gx * ny + gy
-                for q in range(head[c], head[c + 1]):
-                    j = order[q]
-                    if j <= i:
-                        continue
-                    dx = pos[j, 0] + sx * width - pos[i, 0]
-                    dy = pos[j, 1] + sy * height - pos[i, 1]
-                    cut = radius[i] + radius[j] + skin
-                    if dx * dx + dy * dy < cut * cut:
-                        if count < capacity:
-                            pairs[count, 0] = i
-                            pairs[count, 1] = j
-                            shift[count, 0] = sx
-                            shift[count, 1] = sy
-                            keys[count] = j
-                        count += 1
-        if count <= capacity:
-            _sort_row(keys, pairs[:, 1], shift[:, 0], shift[:, 1], start, count)
+        _sort_row(keys, pairs[:, 1], shift[:, 0], shift[:, 1], row[i], row[i + 1])
     return count, pairs, shift
 
 
