@@ -1,4 +1,27 @@
-"""Shared factories for the engine tests."""
+"""Shared factories for the engine tests, and the suite's tiers.
+
+Every test module belongs to exactly one tier (:data:`TIERS`), applied as its marker, so
+``pytest -m unit`` (or physics, protocol, reliability, validation) runs one tier. The rule,
+by what a module needs to run:
+
+* unit: single functions and kernels against NumPy twins, hand computations or analytic
+  values, on arrays built in the test or read from tests/data and tests/golden (the LAMMPS
+  deck and dump reader, without LAMMPS), or on the source itself; no simulated pile
+  (neither the session's 60-disk ``reference`` nor a protocol run), and seconds without
+  numba's JIT (``NUMBA_DISABLE_JIT=1``, ``make coverage``).
+* physics: the engine and the measurements against analytic mechanics and theory: stepped
+  collisions and static piles, the stored trajectory, the frozen network, the incremental
+  path, the unloading cycles, the load cases, lattices; most use ``reference``.
+* protocol: the pipeline on whole runs of the 60-disk pile: run files, the command line,
+  analysis, reports, the results contract, ensembles, sweeps, imports and exports, LAMMPS.
+* reliability: faults: SIGKILL and signals with bit-identical resumption, failing writes,
+  fuzzed input.
+* validation: paper-size runs (configs/paper.toml, minutes each), skipped unless
+  ``--validate`` is given; never in ``make test``.
+
+tests/test_tiers.py fails when a test module is missing from the table or the table names
+one that does not exist.
+"""
 
 from __future__ import annotations
 
@@ -15,6 +38,9 @@ from diskpile import config
 from diskpile.box import Box
 from diskpile.protocol import Experiment
 from diskpile.state import disks
+
+#: pytester: tests/test_tiers.py runs the tier hooks on a scratch suite
+pytest_plugins = ["pytester"]
 
 #: a 60-disk pile that runs the whole protocol in seconds
 SMALL = Path(__file__).parent.parent / "configs" / "small.toml"
@@ -123,3 +149,66 @@ def small_cfg():
 def reference(small_cfg, tmp_path_factory):
     """One uninterrupted protocol run of the 60-disk pile, shared by all tests."""
     return Experiment(small_cfg, tmp_path_factory.mktemp("ref"), quiet=True).run()
+
+
+#: the tier of every test module (the rule: this file's docstring)
+TIERS = {
+    "test_cli": "unit",
+    "test_config": "unit",
+    "test_convergence_study": "unit",
+    "test_docs": "unit",
+    "test_elastic": "unit",
+    "test_fluctuation": "unit",
+    "test_friction_study": "unit",
+    "test_kernel": "unit",
+    "test_lammps_golden": "unit",
+    "test_layer": "unit",
+    "test_layout": "unit",
+    "test_restitution": "unit",
+    "test_strain": "unit",
+    "test_tessellation": "unit",
+    "test_theory": "unit",
+    "test_tiers": "unit",
+    "test_units": "unit",
+    "test_anisotropy": "physics",
+    "test_fabric": "physics",
+    "test_frozen": "physics",
+    "test_incremental": "physics",
+    "test_lattice": "physics",
+    "test_physics": "physics",
+    "test_stress": "physics",
+    "test_trajectory": "physics",
+    "test_unload": "physics",
+    "test_analysis": "protocol",
+    "test_ensemble": "protocol",
+    "test_export": "protocol",
+    "test_import": "protocol",
+    "test_lammps": "protocol",
+    "test_observers": "protocol",
+    "test_protocol": "protocol",
+    "test_report": "protocol",
+    "test_results_contract": "protocol",
+    "test_sweep": "protocol",
+    "test_fuzz": "reliability",
+    "test_reliability": "reliability",
+    "test_validation": "validation",
+}
+
+
+def pytest_addoption(parser):
+    parser.addoption("--validate", action="store_true", default=False,
+                     help="run the validation tier (paper-size piles, minutes each)")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Each test gets its module's tier as a marker; the validation tier is skipped
+    without --validate."""
+    validate = config.getoption("--validate")
+    skip = pytest.mark.skip(reason="a paper-size validation run: pass --validate to run it")
+    for item in items:
+        tier = TIERS.get(item.path.stem)
+        if tier is None:
+            continue                      # tests/test_tiers.py names the module
+        item.add_marker(getattr(pytest.mark, tier))
+        if tier == "validation" and not validate:
+            item.add_marker(skip)

@@ -19,6 +19,8 @@ from diskpile.report.report import PAPER as REPORT_PAPER, TABLE, run_results
 
 SMALL_PILE = Options(slice_dmax=0.75, exclude_base_dmax=0.75, exclude_top_dmax=0.75)
 DOCS = Path(__file__).resolve().parent.parent / "docs" / "results.md"
+#: the numbers of a finished paper run that tests/test_validation.py reads
+PAPER_RUN = Path(__file__).resolve().parent / "data" / "paper_seed1_results.json"
 
 #: the paper's numbers as the report printed them before the contract existed
 PAPER_BEFORE = {"area_fraction": 0.83, "contacts_per_disk": 4.7, "slope_dsigma22": -0.0664,
@@ -141,3 +143,26 @@ def test_every_unit_and_group_is_declared():
     assert {"fits", "structure", "frozen_network", "units", "si", "theory",
             "ratios_prediction_to_measured"} <= nested
     assert set(contract.ENTRY) == {"mean", "std", "sem", "n", "err_rms"}
+
+
+def test_a_paper_run_meets_the_validation_rules_and_a_broken_one_does_not():
+    """The rules of tests/test_validation.py (pytest --validate) on the numbers of a
+    finished paper run (seed 1): none broken; each broken by a change is named."""
+    from test_validation import paper_mismatches
+
+    r = json.loads(PAPER_RUN.read_text())
+    assert paper_mismatches(r) == []
+    for change, fragment in [
+        ({"elastic_response": False}, "not elastic"),
+        ({"area_fraction": 0.9}, "area_fraction"),
+        ({"contacts_per_disk": 4.8}, "k = 4.7"),
+        ({"slope_dsigma22": -0.09}, "slope_dsigma22 (continuum)"),
+        ({"poisson_ratio": 0.2}, "poisson_ratio"),
+        ({"slope_dE22_paper_formula": 5e-6}, "not about -2"),
+        ({"C22_fig4_slope": 4.85e3}, "C22_fig4_slope (paper's x 2)"),
+        ({"youngs_modulus_voigt_paper_formula": 9.3e3}, "gamma k"),
+        ({"ratio_voigt_to_measured": 2.58}, "ratio_voigt_to_measured"),
+        ({"youngs_modulus_frozen_network": 2e4}, "frozen network"),
+    ]:
+        broken = paper_mismatches(r | change)
+        assert any(fragment in line for line in broken), (change, broken)
