@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 
 DOCS_STAMP := $(VENV)/.docs-installed
 
-.PHONY: docs test lint typecheck bench bench-peers reproduce reproduce-ensemble study-convergence study-friction \
+.PHONY: docs test coverage lint typecheck bench bench-peers reproduce reproduce-ensemble study-convergence study-friction \
 	study-precision study-unload clean venv
 
 venv: $(STAMP)
@@ -20,6 +20,12 @@ $(STAMP): pyproject.toml
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+
+# the unit tier (pytest -m unit; tiers: tests/conftest.py) without numba's JIT, so that
+# coverage sees the kernels of diskpile/native; the report also in build/coverage/
+coverage: $(STAMP)
+	NUMBA_DISABLE_JIT=1 $(BIN)/python -m pytest -q -m unit --cov=diskpile --cov-report=term \
+		--cov-report=html:build/coverage
 
 # pyflakes, syntax and line length (pyproject.toml [tool.ruff])
 lint: $(STAMP)
