@@ -250,16 +250,25 @@ def test_voigt_decomposition_multiplies_back_to_the_pooled_ratio():
     assert voigt_decomposition([{"area_fraction": 0.8}]) == {}
 
 
-def test_unload_cycles_of_an_ensemble(ensemble, small_cfg):
+def test_unload_cycles_of_an_ensemble(ensemble, small_cfg, monkeypatch):
     """run_ensemble(unload=True) reuses the piles, runs each pile's cycles at the default
-    factors, summarises them per factor (medians with errors, the onsets) into
-    unload.json and unload.png, and reports them in the section "Unloading"."""
+    factors (here two of them: the incremental reload from 50 % takes a minute a pile),
+    summarises them per factor (medians with errors, the onsets) into unload.json and
+    unload.png, and reports them in the section "Unloading"."""
     from diskpile import unload
 
+    few = (0.99, 0.7)
+    real = unload.run_ensemble
+
+    def two_factors(*args, **kwargs):
+        assert "factors" not in kwargs and len(args) < 5     # the ensemble's: the defaults
+        return real(*args, **kwargs, factors=few)
+
+    monkeypatch.setattr(unload, "run_ensemble", two_factors)
     out, _ = ensemble
     summary = run_ensemble(small_cfg, out, SEEDS, jobs=2, options=OPTIONS, unload=True)
     sweep = json.loads((out / unload.FILE).read_text())
-    assert [s["factor"] for s in sweep["steps"]] == list(unload.DEFAULT_FACTORS)
+    assert [s["factor"] for s in sweep["steps"]] == list(few)
     first = sweep["steps"][0]
     assert first["ratio_secant_to_frozen_network"]["n"] == len(SEEDS)
     assert first["dissipated_energy_over_elastic"]["median"] == pytest.approx(1.0, abs=0.05)

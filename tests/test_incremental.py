@@ -100,17 +100,18 @@ def paper_pile():
 def test_the_paper_pile_meets_a_mechanism(paper_pile):
     """The contacts that open leave a disk without a stable support at 12.9 % unloading
     on seed 1 (the DEM's onset of dissipation there: 12.4 %), the same for steps of 0.25 %
-    and 0.125 % of g (measured 12.91 % both); the path ends there with the gravity it
-    reached, and cycle_paths stops before the factor beyond."""
+    (cycle_paths, at the sweeps' step) and 0.125 % of g (measured 12.91 % both); the path
+    ends there with the gravity it reached, and cycle_paths stops before the factor
+    beyond."""
     frame, law = paper_pile
     g0 = frame.gravity
-    reached = []
-    for h in (0.0025, 0.00125):
-        path, st = incremental.start(frame, law)
-        with pytest.raises(incremental.Breakdown, match="mechanism at g =") as e:
-            incremental.advance(path, st, 0.8 * g0, law, step=h)
-        reached.append(e.value.gravity / g0)
-    assert 0.85 < reached[0] < 0.9 and abs(reached[0] - reached[1]) < 0.005
-    out = incremental.cycle_paths(frame, law, [0.95, 0.8], cycle=False)
+    out = incremental.cycle_paths(frame, law, [0.95, 0.8], cycle=False, step=0.0025)
     assert [r["factor"] for r in out["rows"]] == [0.95]
-    assert out["breakdown"]["unloading"] == pytest.approx(1 - reached[0])
+    assert "mechanism at g =" in out["breakdown"]["reason"]
+    coarse = out["breakdown"]["gravity"] / g0
+    assert out["breakdown"]["unloading"] == pytest.approx(1 - coarse)
+    path, st = incremental.start(frame, law)
+    with pytest.raises(incremental.Breakdown, match="mechanism at g =") as e:
+        incremental.advance(path, st, 0.8 * g0, law, step=0.00125)
+    fine = e.value.gravity / g0
+    assert 0.85 < coarse < 0.9 and abs(coarse - fine) < 0.005

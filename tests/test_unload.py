@@ -16,8 +16,11 @@ SMALL_PILE = Options(slice_dmax=0.75, exclude_base_dmax=0.75, exclude_top_dmax=0
 
 @pytest.fixture(scope="module")
 def cycles(reference, tmp_path_factory):
+    """The cycles of 1 % and 50 %, the incremental path followed down only (its reload
+    from 50 % is ~60 s of the sweep's ~70; the ramps below take the path both ways)."""
     out = tmp_path_factory.mktemp("unload")
-    return out, unload.sweep(reference.path, out, [0.99, 0.5], options=SMALL_PILE, quiet=True)
+    return out, unload.sweep(reference.path, out, [0.99, 0.5], options=SMALL_PILE,
+                             incremental_reload=False, quiet=True)
 
 
 def test_a_small_unloading_is_elastic(cycles):
@@ -50,11 +53,13 @@ def test_the_sweep_is_reused_and_written(cycles, reference):
     out, r = cycles
     text = json.dumps(r["steps"])          # NaN (a failed unilateral solve) != NaN
     assert json.dumps(json.loads((out / unload.FILE).read_text())["steps"]) == text
-    for f in ("0.99", "0.5"):
-        assert (out / f"f_{f}" / "unload" / "run.h5").exists()
-        assert (out / f"f_{f}" / "reload" / "run.h5").exists()
-    again = unload.sweep(reference.path, out, [0.99, 0.5], options=SMALL_PILE, quiet=True)
+    runs = [out / f"f_{f}" / leg / "run.h5" for f in ("0.99", "0.5")
+            for leg in ("unload", "reload")]
+    stamps = [p.stat().st_mtime_ns for p in runs]
+    again = unload.sweep(reference.path, out, [0.99, 0.5], options=SMALL_PILE,
+                         incremental_reload=False, quiet=True)
     assert json.dumps(again["steps"]) == text
+    assert [p.stat().st_mtime_ns for p in runs] == stamps      # reused, not run again
 
 
 @pytest.fixture(scope="module")
@@ -165,9 +170,10 @@ def test_rest_state_predictors_are_fractions(cycles):
     assert p["incremental_breakdown"] != p["incremental_breakdown"]   # NaN: none to 50 %
 
 
-def test_the_pile_report_has_the_unloading_section(reference, tmp_path):
+def test_the_pile_report_has_the_unloading_section(reference, cycles, tmp_path):
     """``diskpile report`` of a run with ``unload/`` beside it (as ``diskpile unload --out
-    RUN_DIR/unload`` writes) has the section "Unloading" with one row per factor."""
+    RUN_DIR/unload`` writes; here the sweep of ``cycles``) has the section "Unloading"
+    with one row per factor."""
     import shutil
 
     from diskpile.report import write_report
@@ -175,11 +181,10 @@ def test_the_pile_report_has_the_unloading_section(reference, tmp_path):
     pile = tmp_path / "pile"
     pile.mkdir()
     shutil.copy(reference.path, pile / "run.h5")
-    unload.sweep(pile / "run.h5", pile / "unload", [0.99, 0.9], options=SMALL_PILE,
-                 quiet=True)
+    shutil.copytree(cycles[0], pile / "unload")
     paths = write_report(pile / "run.h5", pile / "report", SMALL_PILE)
     md = paths["markdown"].read_text()
-    assert "## Unloading (steps)" in md and "| 1 % |" in md and "| 10 % |" in md
+    assert "## Unloading (steps)" in md and "| 1 % |" in md and "| 50 % |" in md
     assert "![unloading](../unload/unload.png)" in md
     assert "![contact changes](../unload/unload_contacts.png)" in md
     assert "<h2>Unloading (steps)</h2>" in paths["html"].read_text()
