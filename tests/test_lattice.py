@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 
 from diskpile import config, lattice
-from diskpile.analysis import SLIDING, analyse
+from diskpile.analysis import analyse
 from diskpile.box import Box
 from diskpile.config import ConfigError
 from diskpile.diagnostics import diagnostics
 from diskpile.native import Engine
 from diskpile.protocol import Experiment
-from diskpile.contacts import contacts_per_disk
+from diskpile.contacts import SLIDING, contacts_per_disk
 from diskpile.state import disks
 from diskpile.theory import moduli
 

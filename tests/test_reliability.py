@@ -183,13 +183,13 @@ def test_sigterm_and_sigint_checkpoint_then_resume_is_bit_identical(small_cfg, t
     assert_same_run(out / "run.h5", want)
 
 
-#: every direct write in the package: the atomic helpers themselves, the figures' temporary
-#: files (renamed into place) and the run folder's lock (no content)
+#: every direct write in the package: the atomic helpers themselves, the figures rendered
+#: into a buffer (written by runfile.atomic_write_bytes) and the run folder's lock (no content)
 DIRECT_WRITES = re.compile(r"\.write_text\(|\.write_bytes\(|savefig\(|to_csv\(|np\.save|"
                            r"\b(open|h5py\.File)\([^)]*[\"'](?:[wax]|rb?\+)[b+]*[\"']")
-ALLOWED_WRITES = {("io.py", "open(tmp, "), ("io.py", "backing_store=False"),
-                  ("report/figures.py", "fig.savefig(tmp, "),
-                  ("protocol.py", "self.fh = open(self.path, ")}
+ALLOWED_WRITES = {("runfile.py", "open(tmp, "), ("runfile.py", "backing_store=False"),
+                  ("report/figures.py", "fig.savefig(buf, "),
+                  ("runctl.py", "self.fh = open(self.path, ")}
 
 
 def test_every_file_is_written_through_a_temporary_and_a_rename():
