@@ -309,3 +309,21 @@ def test_state_views_alias_the_engine_and_copies_do_not(rng):
     np.testing.assert_array_equal(view.pos, copy.pos)
     eng.advance(5)
     assert np.array_equal(view.pos, eng.state().pos) and not np.array_equal(copy.pos, view.pos)
+
+
+@pytest.mark.parametrize("periodic_y", [True, False])
+def test_overlaps_match_the_plain_formula(rng, periodic_y):
+    """contacts.overlaps (column gathers) against |x_j + s L - x_i| in one (P, 2) line."""
+    from diskpile.contacts import overlaps
+    from diskpile.native import Engine
+
+    st = Engine(random_state(rng, 14, 10, periodic_y=periodic_y), ContactLaw(), dt=3.16e-7,
+                gravity=10.0).state(copy=False)
+    i, j = st.neighbors.pairs.T
+    d = st.pos[j] + st.neighbors.shift * st.box.periods - st.pos[i]
+    want = np.maximum(st.radius[i] + st.radius[j] - np.hypot(d[:, 0], d[:, 1]), 0.0)
+    delta, base = overlaps(st)
+    np.testing.assert_array_equal(delta, want)
+    assert (want > 0).sum() > 20
+    np.testing.assert_array_equal(base, 0.0 if periodic_y
+                                  else np.maximum(st.radius - st.pos[:, 1], 0.0))

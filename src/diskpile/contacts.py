@@ -40,8 +40,13 @@ def overlaps(state: State) -> tuple[np.ndarray, np.ndarray]:
     nb = state.neighbors
     assert nb is not None                       # a stepped State has its list
     i, j = nb.pairs[:, 0], nb.pairs[:, 1]
-    d = state.pos[j] + nb.shift * state.box.periods - state.pos[i]
-    delta = np.maximum(state.radius[i] + state.radius[j] - np.hypot(d[:, 0], d[:, 1]), 0.0)
+    w, h = state.box.periods
+    # gathers from contiguous columns: a (P, 2) fancy index, or one of an engine's strided
+    # view, was 3-8x slower (18 ms at 200,000 pairs)
+    x, y = np.ascontiguousarray(state.pos[:, 0]), np.ascontiguousarray(state.pos[:, 1])
+    dx = x[j] + nb.shift[:, 0] * w - x[i]
+    dy = y[j] + nb.shift[:, 1] * h - y[i]
+    delta = np.maximum(state.radius[i] + state.radius[j] - np.hypot(dx, dy), 0.0)
     if state.box.has_base:
         base = np.maximum(state.radius - state.pos[:, 1], 0.0)
     else:
@@ -65,11 +70,13 @@ def contact_force_magnitudes(state: State) -> np.ndarray:
                            np.hypot(c.fn_base, c.ft_base)[c.fn_base > 0]])
 
 
-def unbalanced(state: State, disks: np.ndarray | None = None) -> float:
+def unbalanced(state: State, disks: np.ndarray | None = None,
+               fmag: np.ndarray | None = None) -> float:
     """Mean |net force| over ``disks`` (a boolean (N,) mask, default all) divided by the
-    mean |contact force| of the force-carrying contacts [-]; NaN without such disks or
+    mean |contact force| of the force-carrying contacts [-] (``fmag``: their
+    :func:`contact_force_magnitudes` when the caller has them); NaN without such disks or
     contacts."""
-    fmag = contact_force_magnitudes(state)
+    fmag = contact_force_magnitudes(state) if fmag is None else fmag
     net = np.hypot(state.force[:, 0], state.force[:, 1])
     if disks is not None:
         net = net[disks]

@@ -1,12 +1,14 @@
 """Will a pile fit in this machine's memory? The estimate a run is refused by, before it
 allocates anything.
 
-A native run holds the engine's arrays and its Verlet neighbour list (measured: 0.79 kB a
-disk, the growth of the peak resident memory of an engine stepping a dense packing from
-10^4 to 9 x 10^4 disks) and the protocol's stored states ("deposited", "before",
-"after" and the current one, each the state's 15 per-disk columns and its contacts:
-~0.35 kB a disk); :data:`BYTES_PER_DISK` rounds the sum up to 2.5 kB, and
-:data:`BYTES_BASE` is the interpreter with numpy, numba and h5py loaded (~200 MB).
+A native run holds the engine's arrays and its Verlet neighbour list, the protocol's stored
+states ("deposited", "before", "after" and the current one) and, while it writes a
+checkpoint, the run file's buffers. Measured on the whole protocol of 10^5 disks on 2
+threads (``benchmarks/native_scale.py``, BENCHMARKS.md): a peak resident memory of 638 MB,
+i.e. 4.4 kB a disk above the interpreter; :data:`BYTES_PER_DISK` rounds it up to 5 kB (an
+engine stepping alone grows by 0.79 kB a disk), and :data:`BYTES_BASE` is the interpreter
+with numpy, numba and h5py loaded (~200 MB). The analysis of a run needs more, ~20 kB a
+disk (2.0 GB for 10^5 disks: the tessellation and the frozen network's sparse solve).
 
 Room: the memory estimate of a run and the refusal of a pile that cannot fit. Imports
 ``config``.
@@ -21,7 +23,7 @@ from .config import ConfigError, RunConfig
 __all__ = ["BYTES_BASE", "BYTES_PER_DISK", "available", "check", "needed"]
 
 #: memory a disk needs in a native run [bytes] (module docstring)
-BYTES_PER_DISK = 2500
+BYTES_PER_DISK = 5000
 #: memory a run needs whatever its size [bytes]
 BYTES_BASE = 200 * 2**20
 

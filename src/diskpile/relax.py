@@ -66,7 +66,7 @@ def rest_criteria(state: State, rule: RelaxConfig = RelaxConfig()) -> RestCriter
     speed = np.hypot(state.vel[:, 0], state.vel[:, 1])
     fmag = contacts.contact_force_magnitudes(state)
     if carrying.any() and fmag.size:
-        unbalanced = contacts.unbalanced(state, carrying)
+        unbalanced = contacts.unbalanced(state, carrying, fmag)
         kin = 0.5 * (state.mass * speed**2 + state.inertia * state.omega**2)
         max_speed = float(speed[carrying].max())
         kinetic = float(kin[carrying].mean())
