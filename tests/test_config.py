@@ -352,7 +352,7 @@ def test_a_pile_too_large_for_memory_is_refused_before_anything_runs(tmp_path, c
     for argv in (["config", "check", str(toml)], ["run", str(toml), "--out", str(out)]):
         assert main(argv) == 2
         err = capsys.readouterr().err.strip().splitlines()
-        assert len(err) == 1 and "particles.n = 2000000000" in err[0] and "5 TB" in err[0]
+        assert len(err) == 1 and "particles.n = 2000000000" in err[0] and "10 TB" in err[0]
     assert not out.exists()
     cfg = RunConfig()
     need = memory.needed(cfg.particles.n)
