@@ -148,25 +148,34 @@ def test_fast_fraction_in_the_deck(small_cfg, reference, tmp_path):
         assert "c_sums[9]<=0.05*c_sums[1]" in deck and "c_maxs[2]<" not in deck
 
 
-def test_interrupted_run_resumes_after_the_last_saved_stage(small_cfg, tmp_path):
-    """Ctrl-C after the first relaxation was saved: the second call runs only the gravity
-    change and the second relaxation, from LAMMPS's restart file (springs and wall
-    history included), and ends where an uninterrupted run ends (not bit for bit: a
-    restart evaluates its first forces with full-step velocities; measured 3e-15 m)."""
-    cfg = tmp_path / "slow.toml"     # a longer hold, so the run is caught in relax_after
+def _caught_in_relax_after(tmp_path, out):
+    """(the small pile's config with a longer hold, so that a run is caught in
+    relax_after; a LAMMPS run of it into ``out`` in a child process, once its first
+    relaxation is saved). The child gets the default SIGINT even where the test runs with
+    SIGINT ignored (a background job of a non-interactive shell), where Python would raise
+    no KeyboardInterrupt and the run would finish (exit 0)."""
+    cfg = tmp_path / "slow.toml"
     cfg.write_text(SMALL.read_text().replace("hold_time = 0.005", "hold_time = 0.3"))
-    out, full = tmp_path / "run", tmp_path / "full"
-    args = ["run", str(cfg), "--backend", "lammps", "--quiet", "--out"]
-    # the child gets the default SIGINT even where this test runs with SIGINT ignored (a
-    # background job of a non-interactive shell), where Python would raise no
-    # KeyboardInterrupt and the run would finish (exit 0)
-    proc = subprocess.Popen([sys.executable, "-m", "diskpile", *args, str(out)],
+    proc = subprocess.Popen([sys.executable, "-m", "diskpile", "run", str(cfg), "--backend",
+                             "lammps", "--quiet", "--out", str(out)],
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     progress = out / "lammps" / PROGRESS
     deadline = time.monotonic() + 300
     while not (progress.exists() and "relax" in json.loads(progress.read_text())["saved"]):
         assert proc.poll() is None and time.monotonic() < deadline
         time.sleep(0.02)
+    return cfg, proc
+
+
+def test_interrupted_run_resumes_after_the_last_saved_stage(small_cfg, tmp_path):
+    """Ctrl-C after the first relaxation was saved: the second call runs only the gravity
+    change and the second relaxation, from LAMMPS's restart file (springs and wall
+    history included), and ends where an uninterrupted run ends (not bit for bit: a
+    restart evaluates its first forces with full-step velocities; measured 3e-15 m)."""
+    out, full = tmp_path / "run", tmp_path / "full"
+    cfg, proc = _caught_in_relax_after(tmp_path, out)
+    args = ["run", str(cfg), "--backend", "lammps", "--quiet", "--out"]
+    progress = out / "lammps" / PROGRESS
     proc.send_signal(signal.SIGINT)
     assert proc.wait(60) == 130 and not (out / "run.h5").exists()
     assert main([*args, str(out)]) == 0
@@ -201,16 +210,10 @@ def test_sigterm_stops_lammps_and_the_run_resumes(small_cfg, tmp_path):
     """SIGTERM during a LAMMPS run (runctl.stop_on_signals, as the native protocol): the
     runner stops LAMMPS (its whole process group) and exits 143 with the last saved stage
     kept, from which the next call resumes."""
-    cfg = tmp_path / "slow.toml"
-    cfg.write_text(SMALL.read_text().replace("hold_time = 0.005", "hold_time = 0.3"))
     out = tmp_path / "run"
+    cfg, proc = _caught_in_relax_after(tmp_path, out)
     args = ["run", str(cfg), "--backend", "lammps", "--quiet", "--out", str(out)]
-    proc = subprocess.Popen([sys.executable, "-m", "diskpile", *args])
     progress = out / "lammps" / PROGRESS
-    deadline = time.monotonic() + 300
-    while not (progress.exists() and "relax" in json.loads(progress.read_text())["saved"]):
-        assert proc.poll() is None and time.monotonic() < deadline
-        time.sleep(0.02)
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(60) == 143 and not (out / "run.h5").exists()
     log = out / "lammps" / "log.lammps"
