@@ -11,7 +11,13 @@ into vector registers; the width is read from the machine code). K = 1 gives the
 K = 16 saturates the scalar ports, K = 64 the vector ones. The limit then takes the
 floating-point work of one step of ``diskpile.native.loop`` on the cached 495-disk pile (counts
 per listed pair, per contact, per base contact and per disk: ``docs/performance.md``) at
-the measured rates, and compares it with ``Engine.step`` (``engine.time_steps``).
+the measured rates, and compares it with ``Engine.advance`` (``engine.time_steps``).
+
+With ``--bandwidth RUN_H5`` it measures the memory bandwidth instead (a STREAM-style triad
+``a = b + s c`` on 3 x 128 MB, serial and on 2 threads) and holds the step of a pile too
+large for the caches to it: the rest state of ``RUN_H5`` tiled to ~10^6 disks, the bytes
+one step moves (:func:`bytes_per_step`: the pair and disk arrays the two loops stream)
+against the step's measured time on 2 threads.
 """
 
 from __future__ import annotations
@@ -105,6 +111,78 @@ def work(facts: dict) -> dict:
             "flops": tot[0] + tot[1] + 2 * tot[2] + 2 * contacts}
 
 
+#: bytes a step streams per listed pair: the pair loop reads pair_i, pair_j (2 x 4),
+#: sx, sy, rad_i, rad_j, eta_p, xi (6 x 8) and writes fx, fy, fn, ft, xi (5 x 8) and the
+#: flag (1); the disk loop reads tcol (4) and fx, fy, ft twice (at i and at j, 6 x 8)
+PAIR_BYTES = 8 + 48 + 41 + 4 + 48
+#: bytes per disk: the kinematics (64) and accumulator (32) rows read and written, the
+#: body force, the reference position (2 x 16), the mass (8), the base spring and forces
+#: read and written (2 x 24), row and trow (2 x 8)
+DISK_BYTES = 2 * 64 + 2 * 32 + 32 + 8 + 48 + 16
+
+
+def bytes_per_step(disks: int, pairs: int) -> float:
+    """Bytes a step of the two loops moves to and from memory when nothing stays cached
+    (the gathers of neighbours' rows not counted: in a pile they mostly hit the cache)."""
+    return disks * DISK_BYTES + pairs * PAIR_BYTES
+
+
+def _triad_source(parallel: bool) -> str:
+    rng = "numba.prange" if parallel else "range"
+    return (f"def triad(a, b, c, s):\n    for i in {rng}(a.shape[0]):\n"
+            f"        a[i] = b[i] + s * c[i]\n")
+
+
+def bandwidth(threads: int, mb: int = 128, repeat: int = 7) -> float:
+    """Best GB/s of a triad on three ``mb``-MB arrays (24 bytes an element, STREAM's
+    count) on ``threads`` threads."""
+    scope = {"numba": numba}
+    exec(_triad_source(threads > 1), scope)  # noqa: S102 (serial or prange source)
+    f = numba.njit(parallel=threads > 1, error_model="numpy")(scope["triad"])
+    n = mb * 2**20 // 8
+    a, b, c = np.zeros(n), np.ones(n), np.full(n, 2.0)
+    if threads > 1:
+        numba.set_num_threads(threads)
+    f(a, b, c, 3.0)
+    best = min(_time_call(lambda: f(a, b, c, 3.0)) for _ in range(repeat))
+    return 24 * n / best / 1e9
+
+
+def _time_call(fn) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def memory_bound(run_h5: str, tiles: int, steps: int, reps: int) -> None:
+    """Print the triad bandwidth and the large pile's step against it."""
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+    from lammps_analysis import tile
+
+    from diskpile import config
+    from diskpile.native import Engine
+    from diskpile.runfile import load_run
+
+    bw1, bw2 = bandwidth(1), bandwidth(2)
+    print(f"triad bandwidth: {bw1:.1f} GB/s on 1 thread, {bw2:.1f} GB/s on 2")
+    src = load_run(run_h5)
+    cfg = config.loads(src.config)
+    st = tile(src.stages["before"].state, tiles)
+    eng = Engine(st, cfg.contact_law(), dt=cfg.integration.dt, gravity=cfg.gravity.g,
+                 threads=2)
+    eng.advance(20)
+    times = sorted(_time_call(lambda: eng.advance(steps)) / steps for _ in range(reps))
+    t = times[len(times) // 2]
+    pairs = len(eng.state(copy=False).neighbors.pairs)
+    b = bytes_per_step(st.n, pairs)
+    print(f"pile: {st.n:,} disks, {pairs:,} listed pairs; a step streams {b / 1e6:.0f} MB "
+          f"({DISK_BYTES} B a disk, {PAIR_BYTES} B a pair)")
+    print(f"step on 2 threads: {t * 1e3:.1f} ms (median of {reps} x {steps}) = "
+          f"{st.n / t / 1e6:.1f} M particle-steps/s, {b / t / 1e9:.1f} GB/s: "
+          f"{b / t / 1e9 / bw2:.0%} of the triad's; the bandwidth bound "
+          f"{b / bw2 / 1e6:.1f} ms a step, diskpile {t / (b / bw2 / 1e9):.2f}x it")
+
+
 def divider(w: dict, rate: dict, k: int) -> float:
     """Seconds per step of the sqrt and div of ``work`` at the rates of k chains."""
     return (w["sqrt"] / rate["sqrt"][k][0] + w["div"] / rate["div"][k][0]) / 1e9
@@ -115,9 +193,16 @@ def main(argv=None):
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--steps", type=int, default=20_000)
     ap.add_argument("--reps", type=int, default=5)
+    ap.add_argument("--bandwidth", metavar="RUN_H5", default=None,
+                    help="measure the memory bandwidth and the step of this run's rest "
+                         "state tiled --tiles times against it")
+    ap.add_argument("--tiles", type=int, default=10)
     args = ap.parse_args(argv)
     if args.child:
         print(json.dumps(_measure()))
+        return
+    if args.bandwidth is not None:
+        memory_bound(args.bandwidth, args.tiles, min(args.steps, 200), args.reps)
         return
     r = rates()
     print("| op | chains | scalar: G instr/s | SIMD: G lanes/s (vector width) |")
