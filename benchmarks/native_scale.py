@@ -80,32 +80,38 @@ def protocol(args) -> dict:
     return out
 
 
-def steps_only(args) -> dict:
-    """Particle-steps per second of the rest state "before" of ``args.steps_only``, tiled
-    k times in x, for each k of ``args.tiles`` (median of three timed calls)."""
+def tiled_step(run_path, k: int, threads: int, steps: int, reps: int = 3) -> dict:
+    """The rest state "before" of the run file ``run_path`` tiled ``k`` times in x and
+    stepped on ``threads`` threads: its disks, listed pairs, and the median wall time [s]
+    of ``reps`` calls of ``steps`` steps (after 50 steps of warm-up)."""
     from lammps_analysis import tile
 
     from diskpile.native import Engine
 
-    src = load_run(args.steps_only)
+    src = load_run(run_path)
     cfg = config.loads(src.config)
-    before = src.stages["before"].state
+    st = tile(src.stages["before"].state, k)
+    eng = Engine(st, cfg.contact_law(), dt=cfg.integration.dt, gravity=cfg.gravity.g,
+                 threads=threads)
+    eng.advance(50)
+    times = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        eng.advance(steps)
+        times.append(time.perf_counter() - t0)
+    return {"n": st.n, "pairs": len(eng.state(copy=False).neighbors.pairs),
+            "wall_s": sorted(times)[len(times) // 2]}
+
+
+def steps_only(args) -> dict:
+    """Particle-steps per second of the rest state "before" of ``args.steps_only``, tiled
+    k times in x, for each k of ``args.tiles`` (median of three timed calls)."""
     rows = []
     for k in args.tiles:
-        st = tile(before, k)
-        eng = Engine(st, cfg.contact_law(), dt=cfg.integration.dt, gravity=cfg.gravity.g,
-                     threads=args.threads)
-        eng.advance(50)
-        times = []
-        for _ in range(3):
-            t0 = time.perf_counter()
-            eng.advance(args.steps)
-            times.append(time.perf_counter() - t0)
-        t = sorted(times)[1]
-        rows.append({"n": st.n, "tiles": k, "steps": args.steps, "wall_s": t,
-                     "particle_steps_per_s": st.n * args.steps / t,
-                     "pairs": len(eng.state().neighbors.pairs),
-                     "peak_rss_bytes": peak_rss_bytes()})
+        t = tiled_step(args.steps_only, k, args.threads, args.steps)
+        rows.append({"n": t["n"], "tiles": k, "steps": args.steps, "wall_s": t["wall_s"],
+                     "particle_steps_per_s": t["n"] * args.steps / t["wall_s"],
+                     "pairs": t["pairs"], "peak_rss_bytes": peak_rss_bytes()})
         print(json.dumps(rows[-1]))
     return {"threads": args.threads, "source": str(args.steps_only), "rows": rows}
 

@@ -72,7 +72,7 @@ def _measure() -> dict:
             f = _kernel(op, k)
             f(10, 0.5, 0.999)
             rounds = INSTR[op] // k
-            best = min(_time(f, rounds) for _ in range(REPEAT))
+            best = min(_time(lambda: f(rounds, 0.5, 0.999)) for _ in range(REPEAT))
             asm = next(iter(f.inspect_asm().values()))
             width = max([1] + [{"x": 2, "y": 4, "z": 8}[r] for r in re.findall(
                 r"\tv(?:fmadd\w*pd|sqrtpd|divpd)\s+%([xyz])mm", asm)])
@@ -80,9 +80,10 @@ def _measure() -> dict:
     return out
 
 
-def _time(f, rounds: int) -> float:
+def _time(fn) -> float:
+    """Wall time [s] of one call ``fn()``."""
     t0 = time.perf_counter()
-    f(rounds, 0.5, 0.999)
+    fn()
     return time.perf_counter() - t0
 
 
@@ -144,41 +145,23 @@ def bandwidth(threads: int, mb: int = 128, repeat: int = 7) -> float:
     if threads > 1:
         numba.set_num_threads(threads)
     f(a, b, c, 3.0)
-    best = min(_time_call(lambda: f(a, b, c, 3.0)) for _ in range(repeat))
+    best = min(_time(lambda: f(a, b, c, 3.0)) for _ in range(repeat))
     return 24 * n / best / 1e9
-
-
-def _time_call(fn) -> float:
-    t0 = time.perf_counter()
-    fn()
-    return time.perf_counter() - t0
 
 
 def memory_bound(run_h5: str, tiles: int, steps: int, reps: int) -> None:
     """Print the triad bandwidth and the large pile's step against it."""
-    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
-    from lammps_analysis import tile
-
-    from diskpile import config
-    from diskpile.native import Engine
-    from diskpile.runfile import load_run
+    from native_scale import tiled_step
 
     bw1, bw2 = bandwidth(1), bandwidth(2)
     print(f"triad bandwidth: {bw1:.1f} GB/s on 1 thread, {bw2:.1f} GB/s on 2")
-    src = load_run(run_h5)
-    cfg = config.loads(src.config)
-    st = tile(src.stages["before"].state, tiles)
-    eng = Engine(st, cfg.contact_law(), dt=cfg.integration.dt, gravity=cfg.gravity.g,
-                 threads=2)
-    eng.advance(20)
-    times = sorted(_time_call(lambda: eng.advance(steps)) / steps for _ in range(reps))
-    t = times[len(times) // 2]
-    pairs = len(eng.state(copy=False).neighbors.pairs)
-    b = bytes_per_step(st.n, pairs)
-    print(f"pile: {st.n:,} disks, {pairs:,} listed pairs; a step streams {b / 1e6:.0f} MB "
+    step = tiled_step(run_h5, tiles, 2, steps, reps)
+    n, pairs, t = step["n"], step["pairs"], step["wall_s"] / steps
+    b = bytes_per_step(n, pairs)
+    print(f"pile: {n:,} disks, {pairs:,} listed pairs; a step streams {b / 1e6:.0f} MB "
           f"({DISK_BYTES} B a disk, {PAIR_BYTES} B a pair)")
     print(f"step on 2 threads: {t * 1e3:.1f} ms (median of {reps} x {steps}) = "
-          f"{st.n / t / 1e6:.1f} M particle-steps/s, {b / t / 1e9:.1f} GB/s: "
+          f"{n / t / 1e6:.1f} M particle-steps/s, {b / t / 1e9:.1f} GB/s: "
           f"{b / t / 1e9 / bw2:.0%} of the triad's; the bandwidth bound "
           f"{b / bw2 / 1e6:.1f} ms a step, diskpile {t / (b / bw2 / 1e9):.2f}x it")
 

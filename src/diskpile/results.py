@@ -72,24 +72,28 @@ _PAIRED = "paired delete-one jackknife (the same column left out of the DEM and 
 def plain(value):
     """A JSON-ready copy of ``value``: NumPy scalars and arrays to Python numbers and
     lists, dict keys to str, records with an ``as_dict`` to their dict. (NumPy is
-    imported here, not with the module: the CLI's parser reads this module.)"""
+    imported here, once a call, not with the module: the CLI's parser reads this module.)"""
     import numpy as np
 
-    if isinstance(value, dict):
-        return {str(k): plain(x) for k, x in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [plain(x) for x in value]
-    if isinstance(value, np.ndarray):
-        return plain(value.tolist())
-    if hasattr(value, "as_dict"):
-        return value.as_dict()
-    if isinstance(value, np.bool_):
-        return bool(value)
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.floating):
-        return float(value)
-    return value
+    def convert(v):
+        if isinstance(v, dict):
+            return {str(k): convert(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [convert(x) for x in v]
+        if isinstance(v, np.ndarray):
+            return convert(v.tolist())
+        if hasattr(v, "as_dict"):
+            return v.as_dict()
+        if isinstance(v, np.bool_):
+            return bool(v)
+        if isinstance(v, np.integer):
+            return int(v)
+        if isinstance(v, np.floating):
+            return float(v)
+        return v
+
+    return convert(value)
+
 
 @dataclass(frozen=True)
 class Field:

@@ -250,23 +250,24 @@ class LammpsExperiment:
                               f"{exc.strerror}): {INSTALL_HINT}") from None
         try:
             with stop_on_signals() as stop:
-                self._follow(proc, deck, marks, diag, saved, screen, stop, wall0)
+                ended = self._follow(proc, deck, marks, diag, saved, screen, stop, wall0)
             rc = proc.wait()
         except BaseException:
             os.killpg(proc.pid, signal.SIGTERM)
             proc.wait()
             raise
-        if rc != 0 or not self._ended:
+        if rc != 0 or not ended:
             raise LammpsError(f"LAMMPS failed in {self.folder} (exit status {rc}): "
                               f"{_log_tail(self.folder, screen)}")
 
     def _follow(self, proc, deck: Deck, marks: dict, diag: dict, saved: list, screen,
-                stop: list, wall0: float):
+                stop: list, wall0: float) -> bool:
         """Read LAMMPS's output line by line into ``marks``, ``diag`` and the progress
-        bar until it ends; a stop signal (``stop``, :func:`diskpile.runctl.stop_on_signals`)
-        raises :class:`~diskpile.errors.Interrupted` at the next line, the run resumable
-        from its last saved stage."""
-        bar, self._ended = None, False
+        bar until it ends; returns whether the deck printed its end. A stop signal
+        (``stop``, :func:`diskpile.runctl.stop_on_signals`) raises
+        :class:`~diskpile.errors.Interrupted` at the next line, the run resumable from its
+        last saved stage."""
+        bar, ended = None, False
         try:
             for line in proc.stdout:
                 if stop:
@@ -305,10 +306,11 @@ class LammpsExperiment:
                     saved.append(word[1])
                     self._save_progress(marks, diag, saved)
                 elif word[0] == "@end":
-                    self._ended = True
+                    ended = True
         finally:
             if bar is not None:
                 bar.close()
+        return ended
 
     # -- the run file -------------------------------------------------------------------
     def _store(self, cmd: list[str], marks: dict, diag: dict, deck: Deck):

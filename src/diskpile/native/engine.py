@@ -258,7 +258,7 @@ class Engine:
         (the kernel's test is a cheaper bound, so a flag may be a near miss: the run
         then goes on)."""
         bad_vel = ~np.all(np.isfinite(self._kin[:, :W + 1]), axis=1)
-        delta, base = overlaps(self.state())
+        delta, base = overlaps(self.state(copy=False))
         i, j = self.nlist.pairs[:, 0], self.nlist.pairs[:, 1]
         ratio = delta / np.minimum(self._radius[i], self._radius[j])
         worst = np.zeros(len(self._radius))
@@ -318,4 +318,4 @@ class Engine:
 
     def diagnostics(self) -> Diagnostics:
         """Diagnostics of the current state."""
-        return diagnostics(self.state(), self.law, self.gravity)
+        return diagnostics(self.state(copy=False), self.law, self.gravity)

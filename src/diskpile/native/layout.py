@@ -126,7 +126,7 @@ def index(pairs, radius, mass, law, nchunk) -> PairIndex:
     return PairIndex(np.ascontiguousarray(pairs[:, 0], dtype=np.uint32),
                      np.ascontiguousarray(pairs[:, 1], dtype=np.uint32),
                      row.astype(np.uint64), trow.astype(np.uint64), tcol.astype(np.uint32),
-                     chunks(pairs, row, nchunk).astype(np.uint32), radius[pairs[:, 0]],
+                     chunks(row, trow, nchunk).astype(np.uint32), radius[pairs[:, 0]],
                      radius[pairs[:, 1]], pair_dashpots(pairs, mass, law))
 
 
@@ -171,32 +171,28 @@ def _csr(pairs, n):
 
 
 @jit()
-def chunks(pairs, row, nchunk):
+def chunks(row, trow, nchunk):
     """Split N disks into ``nchunk`` contiguous chunks of about equal work for the disk
     loop of :func:`_advance`, which reads each pair twice (at its i and at its j) and
     does some work per disk.
 
     Args:
-        pairs: (P, 2) int64 sorted by (i, j); row: (N+1,) first pair of each disk i.
+        row: (N+1,) first pair of each disk as i; trow: (N+1,) pairs whose j lies below
+            each disk (:func:`_csr`).
 
     Returns:
         bounds (nchunk+1,), the first disk of each chunk and N.
     """
     n = row.shape[0] - 1
-    npairs = pairs.shape[0]
+    npairs = row[n]
     bounds = np.empty(nchunk + 1, np.int64)
     bounds[0] = 0
     bounds[nchunk] = n
-    below = np.zeros(n + 1, np.int64)      # below[k]: pairs whose j < k
-    for p in range(npairs):
-        below[pairs[p, 1] + 1] += 1
-    for k in range(n):
-        below[k + 1] += below[k]
     total = 2.0 * npairs + n
     k = 0
     for t in range(1, nchunk):
         target = total * t / nchunk
-        while k < n and row[k] + below[k] + k < target:
+        while k < n and row[k] + trow[k] + k < target:
             k += 1
         bounds[t] = k
     return bounds
