@@ -16,7 +16,9 @@ times in x, so 10^4 ... 10^6 disks stand in the same local structure)::
     .venv/bin/python benchmarks/native_scale.py --steps-only runs/native100k/run.h5 \\
         --tiles 1 2 5 10 --threads 2
 
-The run is resumable (``diskpile run``'s checkpoints): a finished run in ``--out`` is reused
+Each layer's disks are numbered by x at release (``deposition.numbering = "x"``; the
+pile is the same as in the release order, only its labels differ) unless ``--numbering
+release``. The run is resumable (``diskpile run``'s checkpoints): a finished run in ``--out`` is reused
 and only analysed again. Printed (and written to ``OUT/scale.json``): wall and simulated
 time and steps per stage, particle-steps per second of the relaxations, the peak resident
 memory of the process per disk, and the analysis time.
@@ -50,7 +52,8 @@ def peak_rss_bytes() -> int:
 def protocol(args) -> dict:
     cfg = scale_config(args.n, args.dt, args.check_every, args.fast_fraction,
                        args.max_layer_time)
-    cfg = config.override(cfg, {"integration.threads": args.threads})
+    cfg = config.override(cfg, {"integration.threads": args.threads,
+                                "deposition.numbering": args.numbering})
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out / "config.toml", config.dumps(cfg))
     t0 = time.perf_counter()
@@ -59,6 +62,7 @@ def protocol(args) -> dict:
     res = run.progress["results"]
     rest = [k for k in ("relax", "relax_after") if k in res]
     out = {"n": args.n, "threads": args.threads, "dt": args.dt, "status": run.status,
+           "numbering": args.numbering,
            "check_every": cfg.relax.check_every, "width_dmax": cfg.box.width_dmax,
            "steps": sum(r["steps"] for r in res.values()), "wall_s": wall,
            "protocol_wall_s": sum(r["wall_time"] for r in res.values()),
@@ -127,6 +131,9 @@ def main(argv=None):
                     help="relax.fast_fraction (default 0; the LAMMPS run used 1e-3)")
     ap.add_argument("--max-layer-time", type=float, default=None,
                     help="deposition.max_layer_time [s] (default: the paper config's)")
+    ap.add_argument("--numbering", choices=("release", "x"), default="x",
+                    help="deposition.numbering (default x: each layer's disks numbered by "
+                         "x, 1.8x faster steps at this size; release: the paper's order)")
     ap.add_argument("--out", type=Path, help="run folder (the protocol)")
     ap.add_argument("--no-analysis", action="store_true", help="skip diskpile's analysis")
     ap.add_argument("--quiet", action="store_true", help="no progress bars")

@@ -327,3 +327,76 @@ def test_overlaps_match_the_plain_formula(rng, periodic_y):
     assert (want > 0).sum() > 20
     np.testing.assert_array_equal(base, 0.0 if periodic_y
                                   else np.maximum(st.radius - st.pos[:, 1], 0.0))
+
+
+def _numpy_check(eng, rule):
+    """The check of an engine's pile by the NumPy twins over its State."""
+    from diskpile.diagnostics import diagnostics
+    from diskpile.relax import rest_criteria
+
+    st = eng.state()
+    return diagnostics(st, eng.law, eng.gravity), rest_criteria(st, rule).as_dict()
+
+
+@pytest.mark.parametrize("periodic_y", [True, False])
+@pytest.mark.parametrize("law", LAWS)
+def test_compiled_check_matches_numpy_twins(rng, periodic_y, law):
+    """Engine.check (native.check.pile_sums, one pass) against diagnostics() and
+    rest_criteria() over the State: floats to 1e-12 relative, counts exactly, on a moving
+    pile with sliding contacts, rattlers and a fast-speed bound that splits the disks."""
+    import dataclasses
+
+    from diskpile.config import RelaxConfig
+    from diskpile.native import Engine
+
+    from diskpile.contacts import contacts_per_disk
+
+    st = random_state(rng, 14, 10, periodic_y=periodic_y)
+    small = np.arange(st.n) % 7 == 0             # loose disks: rattlers and their neighbours
+    st = dataclasses.replace(st, radius=np.where(small, 0.8, 1.0) * st.radius)
+    eng = Engine(st, law, dt=3.16e-6, gravity=(0.7, -10.0))
+    eng.advance(40)
+    st = eng.state()
+    carrying = contacts_per_disk(st) >= 4
+    speed = np.hypot(*st.vel[carrying].T)
+    rule = RelaxConfig(rattler_contacts=4, max_speed=float(np.median(speed)))
+    d, rest = eng.check(rule.rattler_contacts, rule.max_speed)
+    d0, rest0 = _numpy_check(eng, rule)
+    assert d.step == d0.step == 40 and d.time == d0.time
+    for name, want in dataclasses.asdict(d0).items():
+        got = getattr(d, name)
+        if isinstance(want, int):
+            assert got == want, name
+        else:
+            np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-300, err_msg=name)
+    assert set(rest) == set(rest0)
+    for name, want in rest0.items():
+        if isinstance(want, int):
+            assert rest[name] == want, name
+        else:
+            np.testing.assert_allclose(rest[name], want, rtol=1e-12, err_msg=name)
+    # the case is discriminating: every branch is taken
+    assert d.sliding > 0 and d.contacts > 20 and rest["rattlers"] > 0
+    assert 0 < rest["fast"] < rest["carrying"]
+    assert (d.base_contacts > 0) == (not periodic_y) and (d.potential != 0) == (not periodic_y)
+
+
+def test_compiled_check_without_contacts_is_nan_as_its_twins():
+    """Disks apart: no force-carrying contact, so the unbalanced ratios and the carrying
+    disks' criteria are NaN, as the NumPy twins give them."""
+    from diskpile.config import RelaxConfig
+    from diskpile.native import Engine
+    from diskpile.state import disks
+
+    pos = np.array([[0.01, 0.02], [0.03, 0.05], [0.05, 0.03]])
+    eng = Engine(disks(Box(0.1), pos, np.full(3, 0.004), 10.6), ContactLaw(), dt=1e-5)
+    eng.advance(10)
+    d, rest = eng.check(2, 0.01)
+    d0, rest0 = _numpy_check(eng, RelaxConfig(rattler_contacts=2, max_speed=0.01))
+    assert np.isnan(d.unbalanced) and np.isnan(d0.unbalanced) and d.contacts == 0
+    assert rest["rattlers"] == rest0["rattlers"] == 3 and rest["carrying"] == 0
+    for name in ("unbalanced", "max_speed", "kinetic_per_disk"):
+        assert np.isnan(rest[name]) and np.isnan(rest0[name]), name
+    np.testing.assert_allclose(rest["rattler_max_speed"], rest0["rattler_max_speed"],
+                               rtol=1e-12)
+    np.testing.assert_allclose(d.kinetic, d0.kinetic, rtol=1e-12)

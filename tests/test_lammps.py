@@ -14,10 +14,12 @@ import numpy as np
 import pytest
 from conftest import SMALL
 
+from diskpile import config
 from diskpile.analysis import Options
 from diskpile.cli.main import main
 from diskpile.runfile import load_run
 from diskpile.lammps import LammpsError, LammpsExperiment, command_line
+from diskpile.lammps.deck import Deck
 from diskpile.lammps.runner import PROGRESS
 from diskpile.lammps.xval import compare, run_both
 from diskpile.protocol import Experiment, RunError
@@ -146,6 +148,31 @@ def test_fast_fraction_in_the_deck(small_cfg, reference, tmp_path):
         assert run.stages["before"].attrs["status"] == status
         deck = (tmp_path / status / "lammps" / "in.diskpile").read_text()
         assert "c_sums[9]<=0.05*c_sums[1]" in deck and "c_maxs[2]<" not in deck
+
+
+def _layer_atoms(path):
+    """(ids, diameters, x, y) of a layer data file's atoms."""
+    lines = path.read_text().splitlines()
+    rows = [line.split() for line in lines[lines.index("Atoms # sphere") + 2:] if line]
+    a = np.array(rows, dtype=float)
+    return a[:, 0].astype(int), a[:, 2], a[:, 4], a[:, 5]
+
+
+def test_deck_layers_follow_the_numbering(small_cfg, tmp_path):
+    """deposition.numbering = "x" on LAMMPS: each layer's data file holds the release
+    order's atoms (the same diameters at the same places), their ids in order of x."""
+    files = {}
+    for numbering in ("release", "x"):
+        cfg = config.override(small_cfg, {"deposition.numbering": numbering})
+        Deck(cfg, tmp_path / numbering, ("deposit",)).write()
+        files[numbering] = sorted((tmp_path / numbering).glob("layer_*.data"))
+    assert len(files["x"]) == len(files["release"]) >= 2
+    for rel, byx in zip(files["release"], files["x"]):
+        (ids0, d0, x0, y0), (ids1, d1, x1, y1) = _layer_atoms(rel), _layer_atoms(byx)
+        assert np.array_equal(ids0, ids1) and np.all(np.diff(x1) >= 0)
+        order = np.lexsort((y0, x0))
+        assert np.array_equal(d0[order], d1) and np.array_equal(x0[order], x1)
+        assert np.array_equal(y0[order], y1)
 
 
 def _caught_in_relax_after(tmp_path, out):

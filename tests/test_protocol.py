@@ -96,6 +96,29 @@ def test_release_positions_do_not_overlap():
         release_positions(np.full(40, 0.004), 0.0, 0.2, 0.009, rng)
 
 
+def test_numbering_by_x_labels_the_same_released_layers(small_cfg, tmp_path):
+    """deposition.numbering = "x": every layer's disks are the release order's, at the same
+    positions with the same radii, numbered by x; a run's deposit starts from that pile."""
+    piles = {}
+    for numbering in ("release", "x"):
+        cfg = config.override(small_cfg, {"deposition.numbering": numbering})
+        exp = Experiment(cfg, tmp_path / numbering, quiet=True)
+        exp._fresh()
+        exp._release_layer()            # the second layer, on top of the first
+        piles[numbering] = exp.engine.state()
+    rel, byx = piles["release"], piles["x"]
+    per = small_cfg.deposition.per_layer
+    assert rel.n == byx.n == 2 * per
+    for k in range(2):
+        sl = slice(k * per, (k + 1) * per)
+        assert np.all(np.diff(byx.pos[sl, 0]) >= 0)
+        assert not np.all(np.diff(rel.pos[sl, 0]) >= 0)      # the release order is not
+        order = np.lexsort((rel.pos[sl, 1], rel.pos[sl, 0]))
+        assert np.array_equal(rel.pos[sl][order], byx.pos[sl])
+        assert np.array_equal(rel.radius[sl][order], byx.radius[sl])
+        assert np.array_equal(rel.mass[sl][order], byx.mass[sl])
+
+
 def test_same_seed_identical_files_different_seed_differs(reference, small_cfg, tmp_path):
     again = Experiment(small_cfg, tmp_path / "a", quiet=True).run()
     a, b = datasets(reference.path), datasets(again.path)

@@ -389,6 +389,13 @@ class DepositionConfig(Section):
         lattice_compression: relative overlap ``d / a - 1`` of neighbours in a lattice row [-], in
             [0, 0.01] (default 2e-4): the lateral prestress that makes the in-row contacts carry
             force (under gravity alone they carry none); lattice methods only (float).
+        numbering: the disks' numbers within a released layer: in the order they were drawn
+            and placed ("release", default) or by their x at release ("x"). The pile is the
+            same either way (the same draws, the same positions), only the labels differ;
+            with "x" a disk's neighbours lie close to it in memory, which steps a pile of
+            10^5 disks 1.8x faster (``docs/performance.md``), but the summation order of the
+            forces, hence the trajectory's rounding, differs from "release"'s
+            ({"release", "x"}).
     """
 
     key: ClassVar[str] = "deposition"
@@ -400,6 +407,7 @@ class DepositionConfig(Section):
     max_layer_time: float = _field(0.3, POSITIVE)
     method: Literal["random", "hex", "square"] = "random"
     lattice_compression: float = _field(2e-4, Range(0.0, 0.01))
+    numbering: Literal["release", "x"] = "release"
 
     def __post_init__(self) -> None:
         super().__post_init__()

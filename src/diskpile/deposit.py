@@ -34,6 +34,15 @@ def draw_radii(cfg: RunConfig, rng: np.random.Generator) -> np.ndarray:
     return rng.permutation(radii)
 
 
+def layer_order(pos: np.ndarray, numbering: str) -> np.ndarray:
+    """The numbers of a released layer's disks: indices (k,) into its release order, for
+    ``deposition.numbering`` "release" (the identity) or "x" (by x at release; ties, which
+    non-overlapping disks of a band can have, in release order)."""
+    if numbering == "x":
+        return np.argsort(pos[:, 0], kind="stable")
+    return np.arange(len(pos))
+
+
 def release_positions(radii: np.ndarray, floor: float, width: float, band: float,
                       rng: np.random.Generator) -> np.ndarray:
     """Random non-overlapping centres (k, 2) [m] for disks of ``radii`` (k,) [m].

@@ -47,11 +47,11 @@ from . import config as config_mod
 from . import memory
 from .box import Box
 from .config import RunConfig
-from .deposit import draw_radii, release_positions
-from .diagnostics import Diagnostics, diagnostics
+from .deposit import draw_radii, layer_order, release_positions
+from .diagnostics import Diagnostics
 from .errors import Interrupted
 from .native import Engine
-from .relax import RestCriteria, rest_criteria
+from .relax import RestCriteria
 from .runctl import RUN_FILE, RunError, RunLock, stop_on_signals
 from .runfile import Run, load_run, remove_stale_temporaries, write_run
 from .stages import BY_NAME, STAGES, STORED, Deposit, Perturb, Relax, checked_stages
@@ -331,6 +331,8 @@ class Experiment:
             top, t = float(np.max(s.pos[:, 1] + s.radius)), s.time
         pos = release_positions(radii, top + dep.gap_dmax * cfg.d_max, box.width,
                                 dep.band_dmax * cfg.d_max, rng)
+        order = layer_order(pos, dep.numbering)
+        pos, radii = pos[order], radii[order]
         areal = cfg.particles.areal_density
         if self.engine is None:
             state = disks(box, pos, radii, areal)
@@ -363,7 +365,8 @@ class Experiment:
     def _loop(self):
         """Step check by check until the protocol ends; a stop signal ends it after the
         check it arrives in (and that check's checkpoint)."""
-        every = self.cfg.relax.check_every
+        rule = self.cfg.relax
+        every = rule.check_every
         p = self.progress
         wall0 = time.perf_counter() - p.wall
         started = None
@@ -376,7 +379,7 @@ class Experiment:
                     started = stage
                 self.engine.advance(every - self.engine.step % every)
                 state = self.engine.state(copy=False)     # read at once, not kept
-                d = diagnostics(state, self.law, self.engine.gravity)
+                d, self._rest_now = self.engine.check(rule.rattler_contacts, rule.max_speed)
                 self._record(d)
                 p.wall = time.perf_counter() - wall0
                 self._checks[type(BY_NAME[stage])](d, state, stage)
@@ -414,7 +417,7 @@ class Experiment:
 
     def _check_rest(self, d: Diagnostics, state: State, stage: str):
         rule, p = self.cfg.relax, self.progress
-        crit = rest_criteria(state, rule)
+        crit = RestCriteria(**self._rest_now)
         self.rest = crit
         if crit.satisfied(rule):
             if p.held_since is None:

@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from ..config import RunConfig
-from ..deposit import draw_radii, release_positions
+from ..deposit import draw_radii, layer_order, release_positions
 from ..errors import DiskpileError
 from ..runfile import atomic_write_text
 from ..stages import BY_NAME, STORED, Deposit, Perturb, Relax, Stage
@@ -209,9 +209,10 @@ class Deck:
             floor = gap if k == 0 else 0.0
             pos = release_positions(radii[sl], floor, cfg.box_width, band,
                                     np.random.default_rng([cfg.seed, 1, k]))
+            order = layer_order(pos, dep.numbering)
             ids = np.arange(len(radii))[sl] + 1
             _data_file(self.folder / f"layer_{k}.data", cfg.box_width, height,
-                       self.types, ids, type_index[sl], pos)
+                       self.types, ids, type_index[sl][order], pos[order])
         return "read_data layer_0.data"
 
     def _write_start(self) -> str:

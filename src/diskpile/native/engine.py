@@ -9,8 +9,8 @@ steps: neighbour rebuilds, diagnostics and observers happen there, never per ste
     state = engine.state()
 
 Room: the one class that moves between Python objects and the kernels. Imports ``box``,
-``contacts``, ``diagnostics``, ``errors``, ``law``, ``native.contact``, ``native.layout``,
-``native.loop``, ``native.neighbors``, ``state``.
+``contacts``, ``diagnostics``, ``errors``, ``law``, ``native.check``, ``native.contact``,
+``native.layout``, ``native.loop``, ``native.neighbors``, ``state``.
 """
 
 from __future__ import annotations
@@ -21,12 +21,12 @@ import numba
 import numpy as np
 
 from ..box import Box
-from ..contacts import overlaps
-from ..diagnostics import Diagnostics, diagnostics
+from ..contacts import SLIDING, overlaps
+from ..diagnostics import Diagnostics
 from ..errors import DiskpileError
 from ..law import ContactLaw
 from ..state import ContactForces, Neighbors, State
-from . import layout, loop
+from . import check, layout, loop
 from .contact import MAX_OVERLAP, overlap_limit
 from .layout import FX, FY, KI, KM, TH, TQ, VX, VY, W, X, Y
 from .neighbors import NeighborList
@@ -318,4 +318,31 @@ class Engine:
 
     def diagnostics(self) -> Diagnostics:
         """Diagnostics of the current state."""
-        return diagnostics(self.state(copy=False), self.law, self.gravity)
+        return self.check()[0]
+
+    def check(self, rattler_contacts: int = 2,
+              fast_speed: float = math.inf) -> tuple[Diagnostics, dict]:
+        """The protocol's check of the current state, compiled (:mod:`.check`): its
+        :class:`Diagnostics` and the rest criteria of
+        :class:`~diskpile.relax.RestCriteria` as a dict, for a rule of
+        ``rattler_contacts`` and ``max_speed`` = ``fast_speed`` [m/s]. The same numbers,
+        to rounding, as :func:`~diskpile.diagnostics.diagnostics` and
+        :func:`~diskpile.relax.rest_criteria` of :meth:`state`."""
+        nl = self.nlist
+        v = check.pile_sums(self._kin, self._acc, self._image, self._mass, self._inertia,
+                            nl.pairs, nl.shift, nl.prs.xi, nl.prs.fn, nl.prs.ft,
+                            self._xi_base, self._fn_base, self._ft_base, self._width,
+                            self._height, self._law, self._g, SLIDING,
+                            int(rattler_contacts), float(fast_speed))
+        f = dict(zip(check.FIELDS, v.tolist()))
+        d = Diagnostics(step=self._step, time=self._time, kinetic=f["kinetic"],
+                        elastic=f["elastic"], potential=f["potential"],
+                        max_speed=f["max_speed"], unbalanced=f["unbalanced"],
+                        contacts=int(f["contacts"]), base_contacts=int(f["base_contacts"]),
+                        sliding=int(f["sliding"]))
+        rest = {"unbalanced": f["unbalanced_carrying"], "max_speed": f["max_speed_carrying"],
+                "kinetic_per_disk": f["kinetic_per_disk"], "rattlers": int(f["rattlers"]),
+                "rattler_max_speed": f["rattler_max_speed"],
+                "contacts": int(f["force_contacts"]), "fast": int(f["fast"]),
+                "carrying": int(f["carrying"])}
+        return d, rest
