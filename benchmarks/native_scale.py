@@ -16,12 +16,12 @@ times in x, so 10^4 ... 10^6 disks stand in the same local structure)::
     .venv/bin/python benchmarks/native_scale.py --steps-only runs/native100k/run.h5 \\
         --tiles 1 2 5 10 --threads 2
 
-Each layer's disks are numbered by x at release (``deposition.numbering = "x"``; the
-pile is the same as in the release order, only its labels differ) unless ``--numbering
+Each layer's disks are numbered by x at release (``deposition.numbering = "x"``; the pile
+is the same as in the release order, only its labels differ) unless ``--numbering
 release``. The run is resumable (``diskpile run``'s checkpoints): a finished run in
-``--out`` is reused and only analysed again. Printed (and written to ``OUT/scale.json``): wall and simulated
-time and steps per stage, particle-steps per second of the relaxations, the peak resident
-memory of the process per disk, and the analysis time.
+``--out`` is reused and only analysed again. Printed (and written to ``OUT/scale.json``):
+wall and simulated time and steps per stage, particle-steps per second of the relaxations,
+the peak resident memory of the process per disk, and the analysis time.
 """
 
 from __future__ import annotations
