@@ -116,6 +116,10 @@ def test_neighbor_search_matches_all_pairs(rng, nx, ny, periodic_y):
         skin = 0.0008
         h = st.box.height or 0.0
         pairs, shift = neighbors.build(pos, st.radius, st.box.width, h, skin)
+        for nchunk in (2, 3, 7):          # on threads: the same list, bit for bit
+            p2, s2 = neighbors.build(pos, st.radius, st.box.width, h, skin, nchunk)
+            np.testing.assert_array_equal(p2, pairs)
+            np.testing.assert_array_equal(s2, shift)
         want = naive.all_pairs(pos, st.radius, st.box.width, h, skin)
         got = [tuple(p) for p in pairs.tolist()]
         assert len(got) == len(set(got)), "no duplicates"
@@ -125,6 +129,21 @@ def test_neighbor_search_matches_all_pairs(rng, nx, ny, periodic_y):
         # the shift gives the minimum image
         d = pos[pairs[:, 1]] + shift * st.box.periods - pos[pairs[:, 0]]
         np.testing.assert_allclose(d, st.box.min_image(d), atol=1e-15)
+
+
+def test_neighbor_search_overflow_retries_on_threads(rng):
+    """A chunk that finds more pairs than its share of the first capacity (a dense end of
+    the box) is searched again with room for it: the same list as the serial search."""
+    st = random_state(rng, 30, 6, periodic_y=False)
+    pos = st.pos.copy()
+    crowd = pos[:, 0] < 0.3 * st.box.width            # squeezed into the first chunk's columns
+    pos[crowd, 0] *= 0.5
+    pos[crowd, 1] *= 0.5
+    got = neighbors.build(pos, st.radius, st.box.width, 0.0, 0.004, 4)
+    want = neighbors.build(pos, st.radius, st.box.width, 0.0, 0.004, 1)
+    assert len(want[0]) > 2 * st.n          # beyond the per-chunk capacity of 8 N / 4
+    for a, b in zip(got, want):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_box_too_small_is_refused():

@@ -54,21 +54,17 @@ def release_positions(radii: np.ndarray, floor: float, width: float, band: float
     Raises:
         ConfigError: naming ``deposition.band_dmax`` when the band is too crowded.
     """
-    placed: list[tuple[float, float]]
-    prad: list[float]
-    placed, prad = [], []
     box = Box(width)
     out = np.empty((len(radii), 2))
     for k, r in enumerate(radii):
         if band < 2 * r:
             raise ConfigError(f"deposition.band_dmax: the release band ({band:.4g} m) is "
                               f"lower than a disk diameter ({2 * r:.4g} m)")
-        pts = np.array(placed).reshape(-1, 2)
-        rr = np.array(prad)
+        pts, rr = out[:k], radii[:k]          # the disks placed so far
         for _ in range(MAX_TRIES):
             x = rng.uniform(0.0, width)
             y = rng.uniform(floor + r, floor + band - r)
-            if len(pts):
+            if k:
                 dx = box.min_image_x(pts[:, 0] - x)
                 if np.any(dx**2 + (pts[:, 1] - y)**2 < (rr + r)**2):
                     continue
@@ -78,6 +74,4 @@ def release_positions(radii: np.ndarray, floor: float, width: float, band: float
                 f"deposition.band_dmax: no room for {len(radii)} disks in a release band of "
                 f"{band:.4g} m x {width:.4g} m; raise band_dmax or lower per_layer")
         out[k] = x, y
-        placed.append((x, y))
-        prad.append(r)
     return out

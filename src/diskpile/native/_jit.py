@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import os
+import types as pytypes
 from fractions import Fraction
 
 import numba
@@ -59,6 +60,19 @@ def jit(parallel: bool = False, noalias: bool = False):
     # mypy matches the **dict's value type (the pipeline class) against every keyword
     return njit(cache=True, error_model="numpy", parallel=parallel, fastmath=FASTMATH,  # type: ignore[call-overload]
                 **({"pipeline_class": _NoAlias} if noalias else {}))
+
+
+def variant(fn, name: str):
+    """A copy of the plain function ``fn`` under another name, to compile it with other jit
+    options (serial and multithreaded). numba's on-disk cache names its files after a
+    function's qualified name and line and does not tell jit options apart, so two
+    variants compiled from one function would load each other's machine code (seen: the
+    "serial" loop running multithreaded and the threaded one serially)."""
+    copy = pytypes.FunctionType(fn.__code__, fn.__globals__, name, fn.__defaults__,
+                                fn.__closure__)
+    copy.__qualname__ = name
+    copy.__doc__ = fn.__doc__
+    return copy
 
 
 @intrinsic

@@ -7,7 +7,9 @@ twins this kernel is tested against) a check of 10^5 disks took 33 ms against ~1
 its 49 steps, and of the paper's 495 disks 0.44 ms against 1 ms: some forty array passes
 and temporaries. :func:`pile_sums` makes one pass over the listed pairs and one over the
 disks. Its sums run in list and disk order, NumPy's pairwise, so the two agree to rounding
-(the tests: 1e-12 relative), not to the bit; the counts agree exactly.
+(the tests: 1e-12 relative), not to the bit, and it takes lengths as square roots of sums
+of squares (NumPy's ``hypot`` guards against overflow at 4x the cost); the counts agree
+exactly.
 
 Room: the per-check reductions over the engine's arrays, beside the step loops. Imports
 ``native._jit``, ``native.layout``.
@@ -68,7 +70,7 @@ def pile_sums(kin, acc, image, mass, inertia, pairs, shift, xi, fn, ft, xi_base,
         i, j = pairs[p, 0], pairs[p, 1]
         dx = kin[j, X] + shift[p, 0] * width - kin[i, X]
         dy = kin[j, Y] + shift[p, 1] * height - kin[i, Y]
-        delta = kin[i, R] + kin[j, R] - math.hypot(dx, dy)
+        delta = kin[i, R] + kin[j, R] - math.sqrt(dx * dx + dy * dy)
         if delta > 0.0:
             touch += 1
             d2 += delta * delta
@@ -78,7 +80,7 @@ def pile_sums(kin, acc, image, mass, inertia, pairs, shift, xi, fn, ft, xi_base,
         if fn[p] > 0.0:
             k[i] += 1
             k[j] += 1
-            fsum += math.hypot(fn[p], ft[p])
+            fsum += math.sqrt(fn[p] * fn[p] + ft[p] * ft[p])
             nforce += 1
     trans = rot = pot = smax = net_all = 0.0
     net_c = kin_c = smax_c = smax_r = 0.0
@@ -96,14 +98,14 @@ def pile_sums(kin, acc, image, mass, inertia, pairs, shift, xi, fn, ft, xi_base,
                               + kin[a, Y] * gvec[1])
         if fn_base[a] > 0.0:
             k[a] += 1
-            fsum += math.hypot(fn_base[a], ft_base[a])
+            fsum += math.sqrt(fn_base[a] * fn_base[a] + ft_base[a] * ft_base[a])
             nforce += 1
         vx, vy, w = kin[a, VX], kin[a, VY], kin[a, W]
         trans += mass[a] * (vx * vx + vy * vy)
         rot += inertia[a] * w * w
-        speed = math.hypot(vx, vy)
+        speed = math.sqrt(vx * vx + vy * vy)
         smax = max(smax, speed)
-        net = math.hypot(acc[a, FX], acc[a, FY])
+        net = math.sqrt(acc[a, FX] * acc[a, FX] + acc[a, FY] * acc[a, FY])
         net_all += net
         if k[a] < rattler_contacts:
             rattlers += 1

@@ -36,12 +36,11 @@ Room: the numba step loop and its scalar helpers. Imports ``native._jit``,
 from __future__ import annotations
 
 import math
-import types
 
 import numpy as np
 from numba import prange
 
-from ._jit import fma, jit
+from ._jit import fma, jit, variant
 from .contact import MAX_OVERLAP, contact_law, pair_contact
 from .layout import ACC_FIELDS, FX, FY, KI, KIN_FIELDS, KM, R, TH, TQ, VX, VY, W, X, Y
 
@@ -265,20 +264,8 @@ def _advance(kin, acc, mass, pair_i, pair_j, row, trow, tcol, bounds, rad_i, rad
                 return done, REBUILD, -1, PENDING
 
 
-def _variant(fn, name: str):
-    """A copy of ``fn`` under another name. numba's on-disk cache names its files after a
-    function's qualified name and line and does not tell jit options apart, so two
-    variants compiled from one function would load each other's machine code (seen: the
-    "serial" loop running multithreaded and the threaded one serially)."""
-    copy = types.FunctionType(fn.__code__, fn.__globals__, name, fn.__defaults__,
-                              fn.__closure__)
-    copy.__qualname__ = name
-    copy.__doc__ = fn.__doc__
-    return copy
-
-
-_advance_serial = jit(noalias=True)(_variant(_advance, "_advance_serial"))
-_advance_par = jit(parallel=True, noalias=True)(_variant(_advance, "_advance_par"))
+_advance_serial = jit(noalias=True)(variant(_advance, "_advance_serial"))
+_advance_par = jit(parallel=True, noalias=True)(variant(_advance, "_advance_par"))
 
 
 def advance(kin, acc, mass, idx, prs, xi_base, fn_base, ft_base, ref_pos, height, body,

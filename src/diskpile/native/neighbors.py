@@ -18,9 +18,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import prange
 
 from . import layout
-from ._jit import jit
+from ._jit import jit, variant
 
 #: the skin of a new neighbour list lasts about this many steps at the fastest disk's speed
 #: (a 495-disk list builds in ~10 steps' time, so builds then cost ~2 %)
@@ -73,14 +74,13 @@ def _wrap_cell(g, n):
 
 
 @jit()
-def _build_cells(pos, radius, width, height, skin, capacity):
-    """Cell-list pair search; returns (count, pairs, shift); count > capacity on overflow.
-
-    The disks are binned into cells of side >= 2 r_max + skin and copied into cell order,
-    so the search reads them cell by cell from contiguous memory (read in disk order, a
-    neighbour's position was a cache miss: 3x slower at 30,000 disks); each pair is found
-    once, from its lower disk, then the pairs are put in (i, j) order by a counting sort on
-    i and an insertion sort of each row on j."""
+def _bin(pos, radius, width, height, skin):
+    """The disks binned into cells of side >= 2 r_max + skin, in cell order, the cells row
+    by row (cell (gx, gy) is number gy nx + gx): (nx, ny, head (nx ny + 1) the first of
+    each cell's disks, order (N,) their disk numbers, px, py, pr (N,) their positions and
+    radii). Read in disk order, a neighbour's position was a cache miss (3x slower at
+    30,000 disks); copied, the search reads the disks cell by cell from contiguous
+    memory."""
     n = pos.shape[0]
     rmax = radius.max()
     cell = 2.0 * rmax + skin
@@ -93,15 +93,13 @@ def _build_cells(pos, radius, width, height, skin, capacity):
         ny = int(np.floor((pos[:, 1].max() - ymin) / cell)) + 1
     cw = width / nx
     ch = height / ny if height > 0.0 else cell
-    cx = np.empty(n, np.int64)
-    cy = np.empty(n, np.int64)
+    cid = np.empty(n, np.int64)
     head = np.zeros(nx * ny + 1, np.int64)
     for i in range(n):
-        a = min(int(pos[i, 0] / cw), nx - 1)
-        b = min(int((pos[i, 1] - ymin) / ch), ny - 1)
-        cx[i] = max(a, 0)
-        cy[i] = max(b, 0)
-        head[cx[i] * ny + cy[i] + 1] += 1
+        a = max(min(int(pos[i, 0] / cw), nx - 1), 0)
+        b = max(min(int((pos[i, 1] - ymin) / ch), ny - 1), 0)
+        cid[i] = b * nx + a
+        head[cid[i] + 1] += 1
     for c in range(nx * ny):
         head[c + 1] += head[c]
     order = np.empty(n, np.int64)
@@ -110,30 +108,41 @@ def _build_cells(pos, radius, width, height, skin, capacity):
     pr = np.empty(n)
     fill = head[:-1].copy()
     for i in range(n):
-        c = cx[i] * ny + cy[i]
-        q = fill[c]
+        q = fill[cid[i]]
         order[q] = i
         px[q] = pos[i, 0]
         py[q] = pos[i, 1]
         pr[q] = radius[i]
-        fill[c] += 1
-    first = np.empty(capacity, np.int64)
-    second = np.empty(capacity, np.int64)
-    image = np.empty((capacity, 2), np.int64)
-    count = 0
-    for gx0 in range(nx):
-        for gy0 in range(ny):
-            c0 = gx0 * ny + gy0
+        fill[cid[i]] += 1
+    return nx, ny, head, order, px, py, pr
+
+
+def _search(nx, ny, head, order, px, py, pr, width, height, skin, capacity, bounds):
+    """The pairs of the binned disks, each once from its lower disk, searched cell by cell
+    in ``len(bounds) - 1`` ranges of cells (one per thread; range t is cells bounds[t] ...
+    bounds[t + 1] - 1): per range t, its pairs' (i, j, x shift, y shift) in rows
+    t * capacity ... of ``found`` (nchunk capacity, 4) and their number in ``count[t]``
+    (above ``capacity`` on overflow: nothing is written beyond). The cells go row by row,
+    so in a pile numbered by x (``deposition.numbering``) the pairs come nearly in order of
+    i, and their sort by i writes nearly in sequence (4x faster than column by column)."""
+    nchunk = len(bounds) - 1
+    found = np.empty((nchunk * capacity, 4), np.int64)
+    count = np.zeros(nchunk, np.int64)
+    for t in prange(nchunk):
+        base = t * capacity
+        k = 0
+        for c0 in range(bounds[t], bounds[t + 1]):
+            gy0, gx0 = c0 // nx, c0 % nx
             for q in range(head[c0], head[c0 + 1]):
                 i = order[q]
                 xi, yi, ri = px[q], py[q], pr[q]
-                for dxc in range(-1, 2):
-                    gx, sx = _wrap_cell(gx0 + dxc, nx)
-                    for dyc in range(-1, 2):
-                        gy, sy = _wrap_cell(gy0 + dyc, ny)
-                        if height <= 0.0 and sy != 0:     # y not periodic: no image cells
-                            continue
-                        c = gx * ny + gy
+                for dyc in range(-1, 2):
+                    gy, sy = _wrap_cell(gy0 + dyc, ny)
+                    if height <= 0.0 and sy != 0:       # y not periodic: no image cells
+                        continue
+                    for dxc in range(-1, 2):
+                        gx, sx = _wrap_cell(gx0 + dxc, nx)
+                        c = gy * nx + gx
                         for q2 in range(head[c], head[c + 1]):
                             j = order[q2]
                             if j <= i:
@@ -142,35 +151,71 @@ def _build_cells(pos, radius, width, height, skin, capacity):
                             dy = py[q2] + sy * height - yi
                             cut = ri + pr[q2] + skin
                             if dx * dx + dy * dy < cut * cut:
-                                if count < capacity:
-                                    first[count] = i
-                                    second[count] = j
-                                    image[count, 0] = sx
-                                    image[count, 1] = sy
-                                count += 1
-    pairs = np.empty((capacity, 2), np.int64)
-    shift = np.empty((capacity, 2), np.int64)
-    if count > capacity:
-        return count, pairs, shift
+                                if k < capacity:
+                                    found[base + k, 0] = i
+                                    found[base + k, 1] = j
+                                    found[base + k, 2] = sx
+                                    found[base + k, 3] = sy
+                                k += 1
+        count[t] = k
+    return found, count
+
+
+def _sort_pairs(found, count, capacity, n, nchunk):
+    """The found pairs in (i, j) order: (pairs (P, 2), shift (P, 2)), by a counting sort on
+    i (the chunks read in order) and an insertion sort of each row on j (rows on
+    threads). The result does not depend on the chunks: every pair is found once."""
+    total = 0
+    for t in range(nchunk):
+        total += count[t]
     row = np.zeros(n + 1, np.int64)
-    for p in range(count):
-        row[first[p] + 1] += 1
+    for t in range(nchunk):
+        for p in range(t * capacity, t * capacity + count[t]):
+            row[found[p, 0] + 1] += 1
     for k in range(n):
         row[k + 1] += row[k]
-    keys = np.empty(count, np.int64)
+    pairs = np.empty((total, 2), np.int64)
+    shift = np.empty((total, 2), np.int64)
+    keys = np.empty(total, np.int64)
     fill = row[:-1].copy()
-    for p in range(count):
-        i = first[p]
-        r = fill[i]
-        pairs[r, 0] = i
-        pairs[r, 1] = second[p]
-        shift[r, 0] = image[p, 0]
-        shift[r, 1] = image[p, 1]
-        keys[r] = second[p]
-        fill[i] += 1
-    for i in range(n):
+    for t in range(nchunk):
+        for p in range(t * capacity, t * capacity + count[t]):
+            i = found[p, 0]
+            r = fill[i]
+            pairs[r, 0] = i
+            pairs[r, 1] = found[p, 1]
+            shift[r, 0] = found[p, 2]
+            shift[r, 1] = found[p, 3]
+            keys[r] = found[p, 1]
+            fill[i] += 1
+    for i in prange(n):
         _sort_row(keys, pairs[:, 1], shift[:, 0], shift[:, 1], row[i], row[i + 1])
-    return count, pairs, shift
+    return pairs, shift
+
+
+_search_serial = jit()(variant(_search, "_search_serial"))
+_search_par = jit(parallel=True)(variant(_search, "_search_par"))
+_sort_pairs_serial = jit()(variant(_sort_pairs, "_sort_pairs_serial"))
+_sort_pairs_par = jit(parallel=True)(variant(_sort_pairs, "_sort_pairs_par"))
+
+
+def _build_cells(pos, radius, width, height, skin, nchunk):
+    """Cell-list pair search on ``nchunk`` threads: (pairs, shift) sorted by (i, j), the
+    same for any ``nchunk``."""
+    nx, ny, head, order, px, py, pr = _bin(pos, radius, width, height, skin)
+    n = len(radius)
+    # ranges of whole cells holding about n / nchunk disks each
+    bounds = np.searchsorted(head, np.arange(nchunk + 1) * n // nchunk)
+    bounds[-1] = nx * ny
+    search, sort = (_search_par, _sort_pairs_par) if nchunk > 1 else \
+        (_search_serial, _sort_pairs_serial)
+    capacity = (8 * n) // nchunk + 16
+    while True:
+        found, count = search(nx, ny, head, order, px, py, pr, width, height, skin,
+                              capacity, bounds)
+        if count.max() <= capacity:
+            return sort(found, count, capacity, n, nchunk)
+        capacity = int(count.max()) + 16
 
 
 @jit()
@@ -201,7 +246,8 @@ def _build_all_pairs(pos, radius, width, height, skin, capacity):
     return count, pairs, shift
 
 
-def build(pos: np.ndarray, radius: np.ndarray, width: float, height: float, skin: float):
+def build(pos: np.ndarray, radius: np.ndarray, width: float, height: float, skin: float,
+          nchunk: int = 1):
     """Build the Verlet list of folded positions.
 
     Args:
@@ -210,6 +256,8 @@ def build(pos: np.ndarray, radius: np.ndarray, width: float, height: float, skin
         width: x period [m]; must exceed 2 (2 r_max + skin).
         height: y period [m], or 0 for a non-periodic y (base at y = 0).
         skin: Verlet skin [m], >= 0.
+        nchunk: threads for the cell search and the row sorts (the list is the same for
+            any number).
 
     Returns:
         (pairs (P, 2) int64 with i < j sorted by (i, j), shift (P, 2) int64).
@@ -219,12 +267,12 @@ def build(pos: np.ndarray, radius: np.ndarray, width: float, height: float, skin
         if period > 0.0 and period <= 2.0 * cut:
             raise ValueError(f"box {name} {period:.6g} m must exceed twice the neighbour "
                              f"cut-off 2*(2*r_max + skin) = {2 * cut:.6g} m")
-    small = width < 3.0 * cut or (height > 0.0 and height < 3.0 * cut)
-    search = _build_all_pairs if small else _build_cells
+    if not (width < 3.0 * cut or (height > 0.0 and height < 3.0 * cut)):
+        return _build_cells(pos, radius, float(width), float(height), float(skin), nchunk)
     capacity = 8 * len(radius) + 16
     while True:
-        count, pairs, shift = search(pos, radius, float(width), float(height), float(skin),
-                                     capacity)
+        count, pairs, shift = _build_all_pairs(pos, radius, float(width), float(height),
+                                               float(skin), capacity)
         if count <= capacity:
             return pairs[:count].copy(), shift[:count].copy()
         capacity = count + 16
@@ -310,7 +358,7 @@ class NeighborList:
         :meth:`sized_skin`)."""
         self.skin = self.sized_skin(vel, dt) if skin is None else skin
         fold(pos, image, self.width, self.height)
-        pairs, shift = build(pos, self.radius, self.width, self.height, self.skin)
+        pairs, shift = build(pos, self.radius, self.width, self.height, self.skin, nchunk)
         if carry is None and self.pairs is not None:
             carry = self.pairs, self.prs.xi
         xi = np.zeros(len(pairs)) if carry is None else \
