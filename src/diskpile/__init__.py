@@ -6,4 +6,4 @@ Frame pair -> measure -> theory -> report. See ARCHITECTURE.md.
 Room: the package's version and nothing else. Imports nothing of diskpile.
 """
 
-__version__ = "0.7.0"
+__version__ = "0.8.0"
