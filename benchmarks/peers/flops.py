@@ -7,8 +7,9 @@ Run from the repository root::
 The microbenchmarks are numba loops of K independent chains (``x = fma(x, b, a)``,
 ``x = sqrt(x + a)``, ``x = a / (x + b)``), run twice in child processes: with LLVM's SLP
 vectorizer off (scalar: one instruction per chain and step) and on (the K chains packed
-into vector registers; the width is read from the machine code). K = 1 gives the latency,
-K = 16 saturates the scalar ports, K = 64 the vector ones. The limit then takes the
+into vector registers; the width is read from the machine code). K = 1 gives the latency;
+the peak needs enough chains to cover latency x pipes but few enough to stay in registers,
+so K runs from 1 to 64 and the limit takes the best rate of each operation. The limit then takes the
 floating-point work of one step of ``diskpile.native.loop`` on the cached 495-disk pile (counts
 per listed pair, per contact, per base contact and per disk: ``docs/performance.md``) at
 the measured rates, and compares it with ``Engine.advance`` (``engine.time_steps``).
@@ -43,7 +44,10 @@ PER_PAIR = (4, 2, 1, 1)          # every listed pair: separation, d^2, the touch
 PER_CONTACT = (7, 8, 11, 3)      # a touching pair, beyond PER_PAIR (+1 sqrt, +1 div)
 PER_BASE = (4, 3, 4, 2)          # a base contact (contact_law, sums)
 PER_DISK = (6, 9, 9, 3)          # two half kicks, drift, gravity reset, skin and NaN checks
-CHAINS = (1, 16, 64)
+#: chains per microbenchmark: 1 gives the latency; the peak needs latency x pipes
+#: independent chains that still fit the registers (16 on AVX2: 64 scalar chains spill),
+#: so the limit takes the best rate over all counts
+CHAINS = (1, 4, 8, 12, 16, 32, 48, 64)
 REPEAT = 7
 #: instructions per timed call
 INSTR = {"fma": 40_000_000, "sqrt": 8_000_000, "div": 8_000_000}
@@ -166,9 +170,9 @@ def memory_bound(run_h5: str, tiles: int, steps: int, reps: int) -> None:
           f"{b / bw2 / 1e6:.1f} ms a step, diskpile {t / (b / bw2 / 1e9):.2f}x it")
 
 
-def divider(w: dict, rate: dict, k: int) -> float:
-    """Seconds per step of the sqrt and div of ``work`` at the rates of k chains."""
-    return (w["sqrt"] / rate["sqrt"][k][0] + w["div"] / rate["div"][k][0]) / 1e9
+def divider(w: dict, rate: dict, k: dict) -> float:
+    """Seconds per step of the sqrt and div of ``work`` at the rates of ``k[op]`` chains."""
+    return (w["sqrt"] / rate["sqrt"][k["sqrt"]][0] + w["div"] / rate["div"][k["div"]][0]) / 1e9
 
 
 def main(argv=None):
@@ -197,11 +201,13 @@ def main(argv=None):
     st = pile(495, lambda m: print(m, file=sys.stderr))
     facts = pile_facts(st)
     w = work(facts)
-    fp_s = r["scalar"]["fma"][16][0] * 1e9           # scalar FP instructions/s
-    fp_v = r["simd"]["fma"][64][0] * 1e9             # FP lanes/s, vectorized
+    best = {mode: {op: max(r[mode][op], key=lambda k: r[mode][op][k][0]) for op in r[mode]}
+            for mode in r}                            # the chain count of each peak
+    fp_s = r["scalar"]["fma"][best["scalar"]["fma"]][0] * 1e9   # scalar FP instructions/s
+    fp_v = r["simd"]["fma"][best["simd"]["fma"]][0] * 1e9       # FP lanes/s, vectorized
     # sqrt and div share the divider; it runs beside the FP ports
-    t_scalar = max(w["ports"] / fp_s, divider(w, r["scalar"], 16))
-    t_simd = max(w["ports"] / fp_v, divider(w, r["simd"], 64))
+    t_scalar = max(w["ports"] / fp_s, divider(w, r["scalar"], best["scalar"]))
+    t_simd = max(w["ports"] / fp_v, divider(w, r["simd"], best["simd"]))
     measured = [time_steps(st, 1, args.steps) for _ in range(args.reps)]
     med = float(np.median(measured))
     print(f"\npile: {facts['disks']} disks, {facts['pairs']} listed pairs, "
@@ -209,7 +215,8 @@ def main(argv=None):
     print("per step: " + ", ".join(f"{k} {v:,.0f}" for k, v in w.items()))
     print(f"limit, scalar FP ports: {t_scalar * 1e6:.2f} us/step = "
           f"{facts['disks'] / t_scalar / 1e6:.1f} M particle-steps/s")
-    print(f"limit, SIMD ({r['simd']['fma'][64][1]}-wide, no gather cost): "
+    print(f"peak rates taken at chains: scalar {best['scalar']}, SIMD {best['simd']}")
+    print(f"limit, SIMD ({r['simd']['fma'][best['simd']['fma']][1]}-wide, no gather cost): "
           f"{t_simd * 1e6:.2f} us/step = {facts['disks'] / t_simd / 1e6:.0f} M p-steps/s")
     print(f"diskpile, 1 thread, median of {args.reps} x {args.steps} steps: "
           f"{facts['disks'] / med * 1e6:.2f} us/step = {med / 1e6:.1f} M p-steps/s "
