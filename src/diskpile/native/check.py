@@ -3,10 +3,10 @@ criteria in one pass over the engine's own arrays.
 
 A protocol checks its pile every ``relax.check_every`` steps. Done in NumPy over a State
 (:func:`diskpile.diagnostics.diagnostics` and :func:`diskpile.relax.rest_criteria`, the
-twins this kernel is tested against) a check of 10^5 disks took 33 ms against ~100 ms for
-its 49 steps, and of the paper's 495 disks 0.44 ms against 1 ms: some forty array passes
-and temporaries. :func:`pile_sums` makes one pass over the listed pairs and one over the
-disks. Its sums run in list and disk order, NumPy's pairwise, so the two agree to rounding
+twins this kernel is tested against) a check of 10^5 disks took 33-36 ms against ~100 ms
+for its 49 steps, and of the paper's 495 disks 0.44 ms against 1 ms: some forty array
+passes and temporaries. :func:`pile_sums` makes one pass over the listed pairs and one over
+the disks: 3.1 ms and 0.03 ms. Its sums run in list and disk order, NumPy's pairwise, so the two agree to rounding
 (the tests: 1e-12 relative), not to the bit, and it takes lengths as square roots of sums
 of squares (NumPy's ``hypot`` guards against overflow at 4x the cost); the counts agree
 exactly.
@@ -29,6 +29,13 @@ FIELDS = ("kinetic", "elastic", "potential", "max_speed", "unbalanced", "contact
           "base_contacts", "sliding", "unbalanced_carrying", "max_speed_carrying",
           "kinetic_per_disk", "rattlers", "rattler_max_speed", "force_contacts", "fast",
           "carrying")
+
+
+@jit()
+def _touching(delta, xi, fn, ft, mu, sliding):
+    """A touching contact's share of the sums: (delta^2 [m^2], xi^2 [m^2], 1 if it is at
+    the Coulomb limit, else 0)."""
+    return delta * delta, xi * xi, 1 if fn > 0.0 and abs(ft) >= sliding * (mu * fn) else 0
 
 
 @jit()
@@ -73,10 +80,8 @@ def pile_sums(kin, acc, image, mass, inertia, pairs, shift, xi, fn, ft, xi_base,
         delta = kin[i, R] + kin[j, R] - math.sqrt(dx * dx + dy * dy)
         if delta > 0.0:
             touch += 1
-            d2 += delta * delta
-            xi2 += xi[p] * xi[p]
-            if fn[p] > 0.0 and abs(ft[p]) >= sliding * (mu * fn[p]):
-                slide += 1
+            a2, b2, c = _touching(delta, xi[p], fn[p], ft[p], mu, sliding)
+            d2, xi2, slide = d2 + a2, xi2 + b2, slide + c
         if fn[p] > 0.0:
             k[i] += 1
             k[j] += 1
@@ -90,10 +95,8 @@ def pile_sums(kin, acc, image, mass, inertia, pairs, shift, xi, fn, ft, xi_base,
             db = kin[a, R] - kin[a, Y]
             if db > 0.0:
                 nbase += 1
-                d2 += db * db
-                xi2 += xi_base[a] * xi_base[a]
-                if fn_base[a] > 0.0 and abs(ft_base[a]) >= sliding * (mu_base * fn_base[a]):
-                    slide += 1
+                a2, b2, c = _touching(db, xi_base[a], fn_base[a], ft_base[a], mu_base, sliding)
+                d2, xi2, slide = d2 + a2, xi2 + b2, slide + c
             pot -= mass[a] * ((kin[a, X] + image[a, 0] * width) * gvec[0]
                               + kin[a, Y] * gvec[1])
         if fn_base[a] > 0.0:
