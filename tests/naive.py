@@ -89,3 +89,21 @@ def _law(delta, vn, vt, xi, eta_n, kn, kt, eta_t, mu, dt):
     ft = np.where(slide, np.sign(ft) * mu * fn, ft)
     xnew = np.where(slide, -(ft + eta_t * vt) / kt, xnew)
     return fn, ft, xnew
+
+
+def release_positions(radii, floor, width, band, rng, max_tries=10_000):
+    """diskpile.deposit.release_positions tested against every placed disk (its O(k^2)
+    form before the cell test): the same draws, the same positions."""
+    out = np.empty((len(radii), 2))
+    for k, r in enumerate(radii):
+        for _ in range(max_tries):
+            x = rng.uniform(0.0, width)
+            y = rng.uniform(floor + r, floor + band - r)
+            dx = out[:k, 0] - x
+            dx -= width * np.round(dx / width)
+            if not np.any(dx**2 + (out[:k, 1] - y)**2 < (radii[:k] + r)**2):
+                break
+        else:
+            raise RuntimeError("no room")
+        out[k] = x, y
+    return out

@@ -96,6 +96,22 @@ def test_release_positions_do_not_overlap():
         release_positions(np.full(40, 0.004), 0.0, 0.2, 0.009, rng)
 
 
+@pytest.mark.parametrize("k, width, band", [(25, 0.2, 0.024), (1000, 8.0, 0.024),
+                                            (7, 0.02, 0.05), (12, 0.2, 0.011)])
+def test_release_positions_match_the_test_against_every_disk(k, width, band):
+    """The cell test draws and places exactly as a test against every placed disk (the
+    NumPy twin in tests/naive.py): a paper layer, a wide one, a box of 2.5 diameters, a
+    band barely wider than a disk."""
+    import naive
+
+    for seed in range(3):
+        radii = np.random.default_rng(seed).choice([0.0038, 0.004], k)
+        got = release_positions(radii, 0.05, width, band, np.random.default_rng([seed, 1]))
+        want = naive.release_positions(radii, 0.05, width, band,
+                                       np.random.default_rng([seed, 1]))
+        np.testing.assert_array_equal(got, want)
+
+
 def test_numbering_by_x_labels_the_same_released_layers(small_cfg, tmp_path):
     """deposition.numbering = "x": every layer's disks are the release order's, at the same
     positions with the same radii, numbered by x; a run's deposit starts from that pile."""
