@@ -5,11 +5,11 @@ A protocol checks its pile every ``relax.check_every`` steps. Done in NumPy over
 (:func:`diskpile.diagnostics.diagnostics` and :func:`diskpile.relax.rest_criteria`, the
 twins this kernel is tested against) a check of 10^5 disks took 33-36 ms against ~100 ms
 for its 49 steps, and of the paper's 495 disks 0.44 ms against 1 ms: some forty array
-passes and temporaries. :func:`pile_sums` makes one pass over the listed pairs and one over
-the disks: 3.1 ms and 0.03 ms. Its sums run in list and disk order, NumPy's pairwise, so the two agree to rounding
-(the tests: 1e-12 relative), not to the bit, and it takes lengths as square roots of sums
-of squares (NumPy's ``hypot`` guards against overflow at 4x the cost); the counts agree
-exactly.
+passes and temporaries. :func:`pile_sums` makes one pass over the listed pairs and one
+over the disks: 3.1 ms and 0.03 ms. Its sums run in list and disk order, NumPy's pairwise,
+so the two agree to rounding (the tests: 1e-12 relative), not to the bit, and it takes
+lengths as square roots of sums of squares (NumPy's ``hypot`` guards against overflow at
+4x the cost); the counts agree exactly.
 
 Room: the per-check reductions over the engine's arrays, beside the step loops. Imports
 ``native._jit``, ``native.layout``.
