@@ -207,6 +207,7 @@ class Experiment:
         self.start = start
         self.carry = dict(carry or {})
         self.rest: RestCriteria | None = None
+        self._rest_now: dict = {}       # the rest criteria of the last check (Engine.check)
         self.toml = config_mod.dumps(cfg)
         self.law = cfg.contact_law()
         self.observers: list[Observer] = [Checkpoints(cfg.output.checkpoint_every)]

@@ -124,7 +124,8 @@ def _search(nx, ny, head, order, px, py, pr, width, height, skin, capacity, boun
     t * capacity ... of ``found`` (nchunk capacity, 4) and their number in ``count[t]``
     (above ``capacity`` on overflow: nothing is written beyond). The cells go row by row,
     so in a pile numbered by x (``deposition.numbering``) the pairs come nearly in order of
-    i, and their sort by i writes nearly in sequence (4x faster than column by column)."""
+    i, and their sort by i writes nearly in sequence (at 10^5 disks its scatter took 2.4 ms
+    against 5.2 column by column)."""
     nchunk = len(bounds) - 1
     found = np.empty((nchunk * capacity, 4), np.int64)
     count = np.zeros(nchunk, np.int64)
