@@ -93,3 +93,36 @@ def test_checkpoints_are_an_observer(small_cfg, tmp_path):
     with pytest.raises(KeyboardInterrupt):
         bare.run()
     assert seen == ["running", None]
+
+
+class SignalAfterCheckpoints(Observer):
+    """Sends the process a SIGTERM from inside its first check, after the checkpoint
+    observer has run: the signal of a race that once stopped a run without its
+    checkpoint."""
+
+    def __init__(self):
+        self.sent_at = None
+
+    def check(self, exp, stage, d):
+        import os
+        import signal
+
+        if self.sent_at is None:
+            self.sent_at = d.step
+            os.kill(os.getpid(), signal.SIGTERM)
+
+
+def test_a_signal_during_the_observers_stops_at_the_next_check_with_its_checkpoint(
+        small_cfg, tmp_path):
+    """A stop signal that arrives while a check's observers run (after Checkpoints) counts
+    at the next check: the run stops there, and only after writing that checkpoint."""
+    from diskpile.errors import Interrupted
+
+    cfg = dataclasses.replace(small_cfg, output=config.OutputConfig(10**9))
+    obs = SignalAfterCheckpoints()
+    exp = Experiment(cfg, tmp_path, quiet=True).attach(obs)
+    with pytest.raises(Interrupted) as err:
+        exp.run()
+    run = load_run(exp.path)
+    assert run.status == "running" and run.current.step > obs.sent_at
+    assert f"at step {run.current.step};" in str(err.value)

@@ -214,6 +214,7 @@ class Experiment:
         if not quiet:
             self.attach(ProgressBar())
         self._stop: list = []
+        self._stopping = False
         self._checks = {Deposit: self._check_deposit, Relax: self._check_rest,
                         Perturb: self._check_perturb}
 
@@ -225,8 +226,11 @@ class Experiment:
 
     @property
     def stop_requested(self) -> bool:
-        """True once a stop signal has arrived (the run stops after this check)."""
-        return bool(self._stop)
+        """True when a stop signal had arrived as this check's observers began: the run
+        stops after this check, once its checkpoint is written (a signal that arrives
+        while the observers run counts at the next check, so the checkpoint and the stop
+        always agree)."""
+        return self._stopping
 
     def attach(self, observer: Observer) -> "Experiment":
         """Add an observer of the loop (after those attached before); returns self."""
@@ -384,12 +388,13 @@ class Experiment:
                 self._record(d)
                 p.wall = time.perf_counter() - wall0
                 self._checks[type(BY_NAME[stage])](d, state, stage)
+                self._stopping = bool(self._stop)     # read once: see stop_requested
                 for obs in self.observers:
                     obs.check(self, stage, d)
                 if p.stage != stage:
                     for obs in self.observers:
                         obs.end(self, stage)
-                if self._stop and p.stage is not None:
+                if self._stopping and p.stage is not None:
                     raise Interrupted(self._stop[0], self.path, d.step)
         finally:
             for obs in self.observers:
