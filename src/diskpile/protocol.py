@@ -369,7 +369,8 @@ class Experiment:
     # -- the loop -----------------------------------------------------------------------
     def _loop(self):
         """Step check by check until the protocol ends; a stop signal ends it after the
-        check it arrives in (and that check's checkpoint)."""
+        check it arrives in, or the next one when it arrives while that check's observers
+        run (:attr:`stop_requested`), and always after the checkpoint of that check."""
         rule = self.cfg.relax
         every = rule.check_every
         p = self.progress
