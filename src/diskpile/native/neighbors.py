@@ -51,15 +51,16 @@ def fold(pos, image, width, height):
 
 
 @jit()
-def _sort_row(keys, a, b, c, lo, hi):
-    """Insertion sort of rows lo..hi-1 of (keys, a, b, c) by keys (rows are short)."""
+def _sort_row(keys, b, c, lo, hi):
+    """Insertion sort of rows lo..hi-1 of ``keys`` in place, ``b`` and ``c`` moved with
+    them (rows are short)."""
     for p in range(lo + 1, hi):
-        k, x, y, z = keys[p], a[p], b[p], c[p]
+        k, y, z = keys[p], b[p], c[p]
         q = p - 1
         while q >= lo and keys[q] > k:
-            keys[q + 1], a[q + 1], b[q + 1], c[q + 1] = keys[q], a[q], b[q], c[q]
+            keys[q + 1], b[q + 1], c[q + 1] = keys[q], b[q], c[q]
             q -= 1
-        keys[q + 1], a[q + 1], b[q + 1], c[q + 1] = k, x, y, z
+        keys[q + 1], b[q + 1], c[q + 1] = k, y, z
 
 
 @jit()
@@ -177,7 +178,6 @@ def _sort_pairs(found, count, capacity, n, nchunk):
         row[k + 1] += row[k]
     pairs = np.empty((total, 2), np.int64)
     shift = np.empty((total, 2), np.int64)
-    keys = np.empty(total, np.int64)
     fill = row[:-1].copy()
     for t in range(nchunk):
         for p in range(t * capacity, t * capacity + count[t]):
@@ -187,10 +187,9 @@ def _sort_pairs(found, count, capacity, n, nchunk):
             pairs[r, 1] = found[p, 1]
             shift[r, 0] = found[p, 2]
             shift[r, 1] = found[p, 3]
-            keys[r] = found[p, 1]
             fill[i] += 1
-    for i in prange(n):
-        _sort_row(keys, pairs[:, 1], shift[:, 0], shift[:, 1], row[i], row[i + 1])
+    for i in prange(n):                 # each row by j, its shifts with it
+        _sort_row(pairs[:, 1], shift[:, 0], shift[:, 1], row[i], row[i + 1])
     return pairs, shift
 
 
