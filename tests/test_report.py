@@ -15,6 +15,7 @@ from html.parser import HTMLParser
 from pathlib import Path
 
 import matplotlib.image as mpimg
+from matplotlib.path import Path as MplPath
 import numpy as np
 import pytest
 
@@ -246,10 +247,14 @@ def test_voronoi_panel_draws_every_cell(reference):
     np.testing.assert_allclose(high[tess.surface], tess.top, rtol=1e-12)
     assert np.all(high[~tess.surface] < tess.top - 1e-6)
     fig = fig_pile(before, tess)
-    polys = fig.axes[1].collections[:3]
-    assert [len(p.get_paths()) for p in polys] == [
-        3 * int(m.sum()) for m in (tess.interior, tess.base & ~tess.surface, tess.surface)]
-    assert sum(len(p.get_paths()) for p in polys) == 3 * tess.n
+    kinds = fig.axes[1].patches[:3]       # one compound path of closed polygons per kind
+    closed = [int(np.sum(p.get_path().codes == MplPath.CLOSEPOLY)) for p in kinds]
+    assert closed == [3 * int(m.sum())
+                      for m in (tess.interior, tess.base & ~tess.surface, tess.surface)]
+    assert sum(closed) == 3 * tess.n
+    # the Delaunay edges: every triangle's three edges at three shifts, one NaN-broken line
+    edges = next(ln for ln in fig.axes[1].lines if ln.get_label() == "Delaunay edges")
+    assert np.isnan(edges.get_xdata()).sum() == 9 * len(tess.tri)
 
 
 def test_cli(reference, tmp_path, capsys):

@@ -23,8 +23,10 @@ import matplotlib
 matplotlib.use("Agg")
 
 import numpy as np  # noqa: E402
-from matplotlib.collections import EllipseCollection, LineCollection, PolyCollection  # noqa: E402
+from matplotlib.collections import EllipseCollection, LineCollection  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.patches import PathPatch  # noqa: E402
+from matplotlib.path import Path as MplPath  # noqa: E402
 
 from ..frame import Frame  # noqa: E402
 from ..measure.tessellation import Tessellation  # noqa: E402
@@ -104,7 +106,10 @@ PROFILE_FIGURES = ("fig2_stress", "fig3_strain", "fig4_stress_strain", "fig6_poi
 
 def save(fig: Figure, out_dir: Path, name: str) -> list[Path]:
     """Save ``fig`` as out_dir/name.png (dpi 150) and .pdf, each written atomically
-    (:func:`diskpile.runfile.atomic_write_bytes`)."""
+    (:func:`diskpile.runfile.atomic_write_bytes`). The layout is made once, for the PNG,
+    and the PDF keeps it (the layout engine is then off for ``fig``): the two files have
+    the same axes positions, and the PDF is not laid out a second time (~30 % of its
+    time for a plot of a few lines)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -116,6 +121,7 @@ def save(fig: Figure, out_dir: Path, name: str) -> list[Path]:
         with matplotlib.rc_context(RC):
             fig.savefig(buf, format=ext, dpi=DPI, metadata=meta[ext])
         paths.append(atomic_write_bytes(out_dir / f"{name}.{ext}", buf.getvalue()))
+        fig.set_layout_engine("none")
     return paths
 
 
@@ -268,6 +274,14 @@ def voronoi_cells(tess: Tessellation) -> list[np.ndarray]:
     return cells
 
 
+def _closed_path(polys: list[np.ndarray]) -> MplPath:
+    """One matplotlib path of the closed polygons ``polys`` (each (k, 2))."""
+    codes = [np.r_[MplPath.MOVETO, np.full(len(p) - 1, MplPath.LINETO), MplPath.CLOSEPOLY]
+             for p in polys]
+    verts = [np.vstack([p, p[:1]]) for p in polys]
+    return MplPath(np.concatenate(verts), np.concatenate(codes).astype(MplPath.code_type))
+
+
 def fig_pile(frame: Frame, tess: Tessellation | None = None) -> Figure:
     """Fig. 1: the pile beside its tessellation."""
     tess = tess or Tessellation.from_frame(frame)
@@ -294,20 +308,21 @@ def fig_pile(frame: Frame, tess: Tessellation | None = None) -> Figure:
     kinds = (("interior cells", tess.interior, "#dde8f5"),
              ("base cells (closed by y = 0)", tess.base & ~tess.surface, "#e3f1dc"),
              ("free-surface cells (closed by the top line)", tess.surface, "#fbe3c8"))
-    for label, which, face in kinds:
+    for label, which, face in kinds:     # each kind one compound path: one draw call
         polys = [cells[i] + np.array([shift[i] + s * w, 0.0])
                  for i in np.flatnonzero(which) for s in (-1, 0, 1)]
-        ax2.add_collection(PolyCollection(polys, facecolors=face, edgecolors="#1f4e8c",
-                                          linewidths=0.6, label=f"{label} ({which.sum()})"))
-    tv = tess.tri_vertices
-    segs = []
-    for t in range(len(tess.tri)):
-        base = tv[t] + np.array([shift[tess.tri[t, 0]], 0.0])   # vertex 0 in [0, W)
-        for s in (-1, 0, 1):
-            q = base + np.array([s * w, 0.0])
-            segs += [q[[0, 1]], q[[1, 2]], q[[2, 0]]]
-    ax2.add_collection(LineCollection(segs, colors="0.55", linewidths=0.35,
-                                      label="Delaunay edges"))
+        ax2.add_patch(PathPatch(_closed_path(polys), facecolor=face, edgecolor="#1f4e8c",
+                                linewidth=0.6, label=f"{label} ({which.sum()})"))
+    # every triangle's three edges at the three periodic shifts, vertex 0 in [0, W): one
+    # line broken by NaNs (a collection of ~8,000 segments took the PDF backend ~0.5 s)
+    tv = tess.tri_vertices + np.stack([shift[tess.tri[:, 0]], np.zeros(len(tess.tri))],
+                                      1)[:, None, :]
+    edges = np.stack([tv, np.roll(tv, -1, axis=1)], axis=2)            # (T, 3, 2, 2)
+    edges = edges[None] + np.array([-w, 0.0, w])[:, None, None, None, None] * [1.0, 0.0]
+    edges = np.concatenate([edges.reshape(-1, 2, 2), np.full((edges[..., 0, 0].size, 1, 2),
+                                                             np.nan)], axis=1)
+    ax2.plot(*edges.reshape(-1, 2).T, color="0.55", lw=0.35, solid_capstyle="butt",
+             label="Delaunay edges")
     ax2.plot(x, tess.pos[:, 1], ".", color="k", ms=2.5, label="centres")
     ax2.axhline(tess.top, color="#b35806", ls=":", lw=1.0, label="top closing line")
     _box(ax2, w, top)
