@@ -5,28 +5,32 @@ Run from the repository root::
     .venv/bin/python benchmarks/ablate.py                 # print the table
     .venv/bin/python benchmarks/ablate.py --write BENCHMARKS.md
 
-Each variant is a copy of ``src/`` in a temporary folder with textual edits of
-``native/loop.py`` (an edit that no longer matches the step loop stops the script). The
-variants run in separate processes, alternating round by round, on ``engine.py``'s cached
-495-disk pile at rest (1 thread, dt = 3.16e-7 s); the table has the medians of the rounds
-and, from their differences, what each part of a step costs. Removing the pair loop
-leaves the pile without contact forces, so those variants fall freely during the short
-timed run (a few micrometres: no rebuild), which changes no cost but the one removed.
+Each variant is ``native/loop.py`` with textual edits (an edit that no longer matches the
+step loop stops the script), compiled as a module of its own in a temporary folder. All
+variants run in one process on ``engine.py``'s cached 495-disk pile at rest (1 thread),
+each on an engine of its own, taking turns round by round (the engine's serial step loop
+is switched to the variant's for its turn): the table has the medians of the rounds and
+of the paired ratios to "full" in the same round, and, from their differences, what each
+part of a step costs. (Separate processes per variant, as before, read 11.5-16.6 us for
+the same full step on a shared VM: the machine code's placement and the host's moment
+differ between processes.) Removing the pair loop or its sums leaves the pile out of
+balance, so those variants, and a control "full at dt = 1e-12 s", step at dt = 1e-12 s,
+where the pile stays put (no rebuild, no flagged overlap) and the loops do the same work
+(no branch of the step depends on dt).
 """
 
 from __future__ import annotations
 
 import argparse
 import datetime
-import json
-import shutil
+import importlib.util
 import statistics
-import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
-from engine import machine, write_section
+from engine import DT, G, machine, pile, write_section
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -42,85 +46,110 @@ NO_DRIFT = (DRIFT, DRIFT.replace("not close", "False"))
 #: name -> edits (old, new) of native/loop.py; "full" is the engine as it is
 VARIANTS = {
     "full": [],
+    "full at dt = 1e-12 s": [],
     "no pair loop": [NO_PAIRS],
     "no pair loop, no pair sums": [NO_PAIRS, *SUMS],
     "no pair loop, no pair sums, no drift": [NO_PAIRS, *SUMS, NO_DRIFT],
 }
 
-CHILD = """
-import json, statistics, sys, time
-sys.path[:0] = [{src!r}, {bench!r}]
-import engine as B
-from diskpile.native import Engine
-from diskpile.law import ContactLaw
-st = B.pile(495, lambda *a: None)
-eng = Engine(st, ContactLaw(), dt=B.DT, gravity=B.G, threads=1)
-eng.advance(2000)
-ts = []
-for _ in range({reps}):
-    t0 = time.perf_counter()
-    eng.advance({steps})
-    ts.append((time.perf_counter() - t0) / {steps})
-print(json.dumps({{"us": 1e6 * statistics.median(ts), "pairs": len(eng.state().neighbors.pairs)}}))
-"""
+#: dt [s] of the variants that leave the pile out of balance (and of the control)
+STILL_DT = 1e-12
 
 
-def make_variant(folder: Path, edits) -> Path:
-    """A copy of src/ under ``folder`` with ``edits`` applied to native/loop.py."""
-    src = folder / "src"
-    shutil.copytree(ROOT / "src", src, ignore=shutil.ignore_patterns("__pycache__"))
-    kernel = src / "diskpile" / "native" / "loop.py"
-    text = kernel.read_text()
+def make_variant(folder: Path, name: str, edits):
+    """native/loop.py with ``edits`` applied, imported as the module ``name`` from
+    ``folder``."""
+    text = (ROOT / "src" / "diskpile" / "native" / "loop.py").read_text()
     for old, new in edits:
         if text.count(old) != 1:
             raise SystemExit(f"ablate.py: an edit no longer matches native/loop.py:\n{old}")
         text = text.replace(old, new)
-    kernel.write_text(text)
-    return src
+    text = text.replace("from ._jit import", "from diskpile.native._jit import")
+    text = text.replace("from .contact import", "from diskpile.native.contact import")
+    text = text.replace("from .layout import", "from diskpile.native.layout import")
+    path = folder / f"{name}.py"
+    path.write_text(text)
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
-def time_variant(src: Path, steps: int, reps: int) -> dict:
-    code = CHILD.format(src=str(src), bench=str(HERE), steps=steps, reps=reps)
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True).stdout
-    return json.loads(out.strip().splitlines()[-1])
+def engines(modules: dict, law) -> dict:
+    """One engine per variant on the cached 495-disk pile, compiled and warmed up."""
+    from diskpile.native import Engine, loop
+
+    st = pile(495, lambda *a: None)
+    out = {}
+    for name, module in modules.items():
+        loop._advance_serial = module._advance_serial
+        dt = DT if name == "full" else STILL_DT
+        eng = Engine(st, law, dt=dt, gravity=G, threads=1)
+        eng.advance(2000)
+        out[name] = eng
+    return out
+
+
+def timed(module, eng, steps: int, reps: int) -> float:
+    """Median us per step of ``reps`` calls of ``eng.advance(steps)`` with ``module``'s
+    serial step loop."""
+    from diskpile.native import loop
+
+    loop._advance_serial = module._advance_serial
+    ts = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        eng.advance(steps)
+        ts.append(1e6 * (time.perf_counter() - t0) / steps)
+    return statistics.median(ts)
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--rounds", type=int, default=5, help="alternating rounds (default 5)")
-    ap.add_argument("--steps", type=int, default=10_000, help="steps per timing")
+    ap.add_argument("--rounds", type=int, default=21, help="alternating rounds (default 21)")
+    ap.add_argument("--steps", type=int, default=4_000, help="steps per timing")
     ap.add_argument("--reps", type=int, default=3, help="timings per round (median)")
     ap.add_argument("--write", type=Path, help="replace the ablation section of this file")
     args = ap.parse_args(argv)
+    from diskpile.law import ContactLaw
+    from diskpile.native import loop
+
+    original = loop._advance_serial
     with tempfile.TemporaryDirectory() as tmp:
-        srcs = {name: make_variant(Path(tmp) / f"v{k}", edits)
-                for k, (name, edits) in enumerate(VARIANTS.items())}
-        for src in srcs.values():                       # compile once, untimed
-            time_variant(src, 100, 1)
-        times = {name: [] for name in srcs}
+        sys.path.insert(0, tmp)
+        modules = {name: make_variant(Path(tmp), f"ablate_v{k}", edits)
+                   for k, (name, edits) in enumerate(VARIANTS.items())}
+        engs = engines(modules, ContactLaw())
+        times: dict[str, list[float]] = {name: [] for name in modules}
         for _ in range(args.rounds):
-            for name, src in srcs.items():
-                times[name].append(time_variant(src, args.steps, args.reps)["us"])
+            for name, module in modules.items():
+                times[name].append(timed(module, engs[name], args.steps, args.reps))
+        loop._advance_serial = original
+    ratio = {name: statistics.median(b / a for a, b in zip(times["full"], v))
+             for name, v in times.items()}
     med = {name: statistics.median(v) for name, v in times.items()}
+    us = {name: ratio[name] * med["full"] for name in times}     # from the paired ratios
     parts = [("pair loop (every listed pair: gathers, distance, contact law; vectorized)",
-              med["full"] - med["no pair loop"]),
+              us["full"] - us["no pair loop"]),
              ("pair sums of the disk loop (each pair read at its i and at its j)",
-              med["no pair loop"] - med["no pair loop, no pair sums"]),
+              us["no pair loop"] - us["no pair loop, no pair sums"]),
              ("drift (position, skin test) in the disk loop",
-              med["no pair loop, no pair sums"] - med["no pair loop, no pair sums, no drift"]),
+              us["no pair loop, no pair sums"] - us["no pair loop, no pair sums, no drift"]),
              ("the rest of the disk loop (registers, base, kicks, angle, gravity reset)",
-              med["no pair loop, no pair sums, no drift"])]
+              us["no pair loop, no pair sums, no drift"])]
     lines = [SECTION[0], "## Where a step goes (`benchmarks/ablate.py`)", "",
              "- command: `.venv/bin/python benchmarks/ablate.py --write BENCHMARKS.md`",
              f"- date: {datetime.date.today()}; machine: {machine()}",
-             f"- 495-disk pile at rest, 1 thread, dt = 3.16e-7 s; medians of {args.rounds} "
-             f"alternating rounds of {args.reps} x {args.steps:,} steps", "",
-             "| variant | us/step (median) | rounds |", "|---|---|---|"]
-    lines += [f"| {name} | **{med[name]:.2f}** | {', '.join(f'{t:.2f}' for t in v)} |"
+             f"- 495-disk pile at rest, 1 thread, dt = 3.16e-7 s (\"full\"; the others "
+             f"{STILL_DT:g} s); one process, medians of {args.rounds} alternating rounds of "
+             f"{args.reps} x {args.steps:,} steps", "",
+             "| variant | us/step: median (range) | / full: median of the rounds' ratios |",
+             "|---|---|---|"]
+    lines += [f"| {name} | **{med[name]:.2f}** ({min(v):.2f}-{max(v):.2f}) | {ratio[name]:.3f} |"
               for name, v in times.items()]
-    lines += ["", "| part of a step | us | share |", "|---|---|---|"]
-    lines += [f"| {name} | {us:.2f} | {100 * us / med['full']:.0f} % |" for name, us in parts]
+    lines += ["", "| part of a step (from the ratios, times the full step's median) | us | share |",
+              "|---|---|---|"]
+    lines += [f"| {name} | {t:.2f} | {100 * t / med['full']:.0f} % |" for name, t in parts]
     lines.append(SECTION[1])
     text = "\n".join(lines)
     print(text)

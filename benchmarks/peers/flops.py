@@ -5,14 +5,20 @@ Run from the repository root::
     .venv/bin/python benchmarks/peers/flops.py           # microbenchmarks, limit, diskpile
 
 The microbenchmarks are numba loops of K independent chains (``x = fma(x, b, a)``,
-``x = sqrt(x + a)``, ``x = a / (x + b)``), run twice in child processes: with LLVM's SLP
-vectorizer off (scalar: one instruction per chain and step) and on (the K chains packed
-into vector registers; the width is read from the machine code). K = 1 gives the latency;
-the peak needs enough chains to cover latency x pipes but few enough to stay in registers,
-so K runs from 1 to 64 and the limit takes the best rate of each operation. The limit then takes the
-floating-point work of one step of ``diskpile.native.loop`` on the cached 495-disk pile (counts
-per listed pair, per contact, per base contact and per disk: ``docs/performance.md``) at
-the measured rates, and compares it with ``Engine.advance`` (``engine.time_steps``).
+``x = x + a``, both kinds at once (K/2 of each: "mix"), ``x = sqrt(x + a)``,
+``x = a / (x + b)``), run twice in child processes: with LLVM's SLP vectorizer off
+(scalar: one instruction per chain and step) and on (the K chains packed into vector
+registers; the width is read from the machine code). K = 1 gives the latency; the peak
+needs enough chains to cover latency x pipes but few enough to stay in registers, so K
+runs from 1 to 64 and the limit takes the best rate of each operation. The mix matters
+where adds have pipes of their own (AMD Zen: two FMA/multiply pipes and two add pipes),
+so that a step's adds run beside its multiplies and FMAs. The limit then takes the
+floating-point work of one step of ``diskpile.native.loop`` on the cached 495-disk pile
+(counts per listed pair, per contact, per base contact and per disk:
+``docs/performance.md``) at the measured rates: the longest of the multiplies and FMAs at
+the FMA rate, the adds at the add rate, all FP instructions (compares included) at the
+mix rate, and the divider's square roots and divisions; and compares it with
+``Engine.advance`` (``engine.time_steps``).
 
 With ``--bandwidth RUN_H5`` it measures the memory bandwidth instead (a STREAM-style triad
 ``a = b + s c`` on 3 x 128 MB, serial and on 2 threads) and holds the step of a pile too
@@ -47,20 +53,24 @@ PER_DISK = (6, 9, 9, 3)          # two half kicks, drift, gravity reset, skin an
 #: chains per microbenchmark: 1 gives the latency; the peak needs latency x pipes
 #: independent chains that still fit the registers (16 on AVX2: 64 scalar chains spill),
 #: so the limit takes the best rate over all counts
-CHAINS = (1, 4, 8, 12, 16, 32, 48, 64)
+CHAINS = (1, 4, 8, 12, 14, 16, 32, 48, 64)
 REPEAT = 7
 #: instructions per timed call
-INSTR = {"fma": 40_000_000, "sqrt": 8_000_000, "div": 8_000_000}
+INSTR = {"fma": 40_000_000, "add": 40_000_000, "mix": 40_000_000, "sqrt": 8_000_000,
+         "div": 8_000_000}
+OPS = tuple(INSTR)
 
 
 def _kernel(op: str, k: int):
     """A numba function running ``n`` rounds of ``op`` on k independent chains (plain
     ``numba.njit``: generated source cannot go to numba's disk cache)."""
-    body = {"fma": "x{i} = fma(x{i}, b, a)", "sqrt": "x{i} = math.sqrt(x{i} + a)",
-            "div": "x{i} = a / (x{i} + b)"}[op]
+    fma_body, add_body = "x{i} = fma(x{i}, b, a)", "x{i} = x{i} + a"
+    body = {"fma": [fma_body] * k, "add": [add_body] * k,
+            "mix": [(fma_body, add_body)[i % 2] for i in range(k)],
+            "sqrt": ["x{i} = math.sqrt(x{i} + a)"] * k, "div": ["x{i} = a / (x{i} + b)"] * k}[op]
     lines = ["def run(n, a, b):"]
     lines += [f"    x{i} = a + {i} * 1e-3" for i in range(k)]
-    lines += ["    for _ in range(n):"] + ["        " + body.format(i=i) for i in range(k)]
+    lines += ["    for _ in range(n):"] + ["        " + b.format(i=i) for i, b in enumerate(body)]
     lines += ["    return " + " + ".join(f"x{i}" for i in range(k))]
     scope = {"fma": fma, "math": __import__("math")}
     exec("\n".join(lines), scope)  # noqa: S102 (generated source of k chains)
@@ -69,8 +79,8 @@ def _kernel(op: str, k: int):
 
 def _measure() -> dict:
     """{op: {k: (G instructions/s, vector width of the loop)}} in this process."""
-    out = {}
-    for op in ("fma", "sqrt", "div"):
+    out: dict = {}
+    for op in OPS:
         out[op] = {}
         for k in CHAINS:
             f = _kernel(op, k)
@@ -79,7 +89,7 @@ def _measure() -> dict:
             best = min(_time(lambda: f(rounds, 0.5, 0.999)) for _ in range(REPEAT))
             asm = next(iter(f.inspect_asm().values()))
             width = max([1] + [{"x": 2, "y": 4, "z": 8}[r] for r in re.findall(
-                r"\tv(?:fmadd\w*pd|sqrtpd|divpd)\s+%([xyz])mm", asm)])
+                r"\tv(?:fmadd\w*pd|addpd|sqrtpd|divpd)\s+%([xyz])mm", asm)])
             out[op][k] = (rounds * k / best / 1e9, width)
     return out
 
@@ -175,6 +185,19 @@ def divider(w: dict, rate: dict, k: dict) -> float:
     return (w["sqrt"] / rate["sqrt"][k["sqrt"]][0] + w["div"] / rate["div"][k["div"]][0]) / 1e9
 
 
+def fp_time(w: dict, rate: dict, k: dict) -> dict:
+    """Seconds per step of ``work`` ``w`` at the peak rates ``rate[op][k[op]]``: each pipe
+    group's share (the multiplies and FMAs at the FMA rate, the adds at the add rate), all
+    FP instructions, compares included, at the rate of FMAs and adds mixed, and the
+    divider (sqrt and div) beside them; "bound" is the longest."""
+    peak = {op: rate[op][k[op]][0] * 1e9 for op in ("fma", "add", "mix")}
+    t = {"fma pipes": (w["mul"] + w["fma"]) / peak["fma"], "add pipes": w["add"] / peak["add"],
+         "all FP": w["ports"] / peak["mix"], "divider": divider(w, rate, k),
+         "all FP at the FMA rate": w["ports"] / peak["fma"]}
+    t["bound"] = max(t[key] for key in ("fma pipes", "add pipes", "all FP", "divider"))
+    return t
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
@@ -194,7 +217,7 @@ def main(argv=None):
     r = rates()
     print("| op | chains | scalar: G instr/s | SIMD: G lanes/s (vector width) |")
     print("|---|---|---|---|")
-    for op in ("fma", "sqrt", "div"):
+    for op in OPS:
         for k in CHAINS:
             s, v = r["scalar"][op][k], r["simd"][op][k]
             print(f"| {op} | {k} | {s[0]:.2f} | {v[0]:.2f} ({v[1]}) |")
@@ -203,16 +226,16 @@ def main(argv=None):
     w = work(facts)
     best = {mode: {op: max(r[mode][op], key=lambda k: r[mode][op][k][0]) for op in r[mode]}
             for mode in r}                            # the chain count of each peak
-    fp_s = r["scalar"]["fma"][best["scalar"]["fma"]][0] * 1e9   # scalar FP instructions/s
-    fp_v = r["simd"]["fma"][best["simd"]["fma"]][0] * 1e9       # FP lanes/s, vectorized
-    # sqrt and div share the divider; it runs beside the FP ports
-    t_scalar = max(w["ports"] / fp_s, divider(w, r["scalar"], best["scalar"]))
-    t_simd = max(w["ports"] / fp_v, divider(w, r["simd"], best["simd"]))
+    t = {mode: fp_time(w, r[mode], best[mode]) for mode in r}
+    t_scalar, t_simd = t["scalar"]["bound"], t["simd"]["bound"]
     measured = [time_steps(st, 1, args.steps) for _ in range(args.reps)]
     med = float(np.median(measured))
     print(f"\npile: {facts['disks']} disks, {facts['pairs']} listed pairs, "
           f"{facts['contacts'] - facts['base']} pair + {facts['base']} base contacts")
     print("per step: " + ", ".join(f"{k} {v:,.0f}" for k, v in w.items()))
+    for mode in t:
+        print(f"{mode}, us/step: " + ", ".join(f"{key} {v * 1e6:.2f}"
+                                              for key, v in t[mode].items()))
     print(f"limit, scalar FP ports: {t_scalar * 1e6:.2f} us/step = "
           f"{facts['disks'] / t_scalar / 1e6:.1f} M particle-steps/s")
     print(f"peak rates taken at chains: scalar {best['scalar']}, SIMD {best['simd']}")
