@@ -25,7 +25,6 @@ import argparse
 import datetime
 import importlib.util
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -116,7 +115,6 @@ def main(argv=None):
 
     original = loop._advance_serial
     with tempfile.TemporaryDirectory() as tmp:
-        sys.path.insert(0, tmp)
         modules = {name: make_variant(Path(tmp), f"ablate_v{k}", edits)
                    for k, (name, edits) in enumerate(VARIANTS.items())}
         engs = engines(modules, ContactLaw())

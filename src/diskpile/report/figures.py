@@ -276,10 +276,8 @@ def voronoi_cells(tess: Tessellation) -> list[np.ndarray]:
 
 def _closed_path(polys: list[np.ndarray]) -> MplPath:
     """One matplotlib path of the closed polygons ``polys`` (each (k, 2))."""
-    codes = [np.r_[MplPath.MOVETO, np.full(len(p) - 1, MplPath.LINETO), MplPath.CLOSEPOLY]
-             for p in polys]
-    verts = [np.vstack([p, p[:1]]) for p in polys]
-    return MplPath(np.concatenate(verts), np.concatenate(codes).astype(MplPath.code_type))
+    return MplPath.make_compound_path(*[MplPath(np.vstack([p, p[:1]]), closed=True)
+                                        for p in polys])
 
 
 def fig_pile(frame: Frame, tess: Tessellation | None = None) -> Figure:
@@ -315,12 +313,11 @@ def fig_pile(frame: Frame, tess: Tessellation | None = None) -> Figure:
                                 linewidth=0.6, label=f"{label} ({which.sum()})"))
     # every triangle's three edges at the three periodic shifts, vertex 0 in [0, W): one
     # line broken by NaNs (a collection of ~8,000 segments took the PDF backend ~0.5 s)
-    tv = tess.tri_vertices + np.stack([shift[tess.tri[:, 0]], np.zeros(len(tess.tri))],
-                                      1)[:, None, :]
-    edges = np.stack([tv, np.roll(tv, -1, axis=1)], axis=2)            # (T, 3, 2, 2)
-    edges = edges[None] + np.array([-w, 0.0, w])[:, None, None, None, None] * [1.0, 0.0]
-    edges = np.concatenate([edges.reshape(-1, 2, 2), np.full((edges[..., 0, 0].size, 1, 2),
-                                                             np.nan)], axis=1)
+    tv = tess.tri_vertices.copy()                                      # (T, 3, 2)
+    tv[:, :, 0] += shift[tess.tri[:, 0], None]
+    tv = tv[None] + np.array([[-w, 0.0], [0.0, 0.0], [w, 0.0]])[:, None, None, :]
+    # each edge: its start, its end, a NaN break; (3 shifts, T, 3 edges, 3 points, 2)
+    edges = np.stack([tv, np.roll(tv, -1, axis=2), np.full_like(tv, np.nan)], axis=3)
     ax2.plot(*edges.reshape(-1, 2).T, color="0.55", lw=0.35, solid_capstyle="butt",
              label="Delaunay edges")
     ax2.plot(x, tess.pos[:, 1], ".", color="k", ms=2.5, label="centres")
