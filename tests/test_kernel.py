@@ -379,7 +379,8 @@ def test_compiled_check_matches_numpy_twins(rng, periodic_y, law):
     carrying = contacts_per_disk(st) >= 4
     speed = np.hypot(*st.vel[carrying].T)
     rule = RelaxConfig(rattler_contacts=4, max_speed=float(np.median(speed)))
-    d, rest = eng.check(rule.rattler_contacts, rule.max_speed)
+    d, crit = eng.check(rule.rattler_contacts, rule.max_speed)
+    rest = crit.as_dict()
     d0, rest0 = _numpy_check(eng, rule)
     assert d.step == d0.step == 40 and d.time == d0.time
     for name, want in dataclasses.asdict(d0).items():
@@ -410,7 +411,8 @@ def test_compiled_check_without_contacts_is_nan_as_its_twins():
     pos = np.array([[0.01, 0.02], [0.03, 0.05], [0.05, 0.03]])
     eng = Engine(disks(Box(0.1), pos, np.full(3, 0.004), 10.6), ContactLaw(), dt=1e-5)
     eng.advance(10)
-    d, rest = eng.check(2, 0.01)
+    d, crit = eng.check(2, 0.01)
+    rest = crit.as_dict()
     d0, rest0 = _numpy_check(eng, RelaxConfig(rattler_contacts=2, max_speed=0.01))
     assert np.isnan(d.unbalanced) and np.isnan(d0.unbalanced) and d.contacts == 0
     assert rest["rattlers"] == rest0["rattlers"] == 3 and rest["carrying"] == 0

@@ -206,8 +206,7 @@ class Experiment:
         self.stages = checked_stages(stages, start)
         self.start = start
         self.carry = dict(carry or {})
-        self.rest: RestCriteria | None = None
-        self._rest_now: dict = {}       # the rest criteria of the last check (Engine.check)
+        self.rest: RestCriteria | None = None     # the rest criteria of the last check
         self.toml = config_mod.dumps(cfg)
         self.law = cfg.contact_law()
         self.observers: list[Observer] = [Checkpoints(cfg.output.checkpoint_every)]
@@ -385,7 +384,7 @@ class Experiment:
                     started = stage
                 self.engine.advance(every - self.engine.step % every)
                 state = self.engine.state(copy=False)     # read at once, not kept
-                d, self._rest_now = self.engine.check(rule.rattler_contacts, rule.max_speed)
+                d, self.rest = self.engine.check(rule.rattler_contacts, rule.max_speed)
                 self._record(d)
                 p.wall = time.perf_counter() - wall0
                 self._checks[type(BY_NAME[stage])](d, state, stage)
@@ -424,8 +423,8 @@ class Experiment:
 
     def _check_rest(self, d: Diagnostics, state: State, stage: str):
         rule, p = self.cfg.relax, self.progress
-        crit = RestCriteria(**self._rest_now)
-        self.rest = crit
+        crit = self.rest                 # this check's (_loop)
+        assert crit is not None
         if crit.satisfied(rule):
             if p.held_since is None:
                 p.held_since = d.time

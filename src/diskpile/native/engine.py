@@ -10,7 +10,7 @@ steps: neighbour rebuilds, diagnostics and observers happen there, never per ste
 
 Room: the one class that moves between Python objects and the kernels. Imports ``box``,
 ``contacts``, ``diagnostics``, ``errors``, ``law``, ``native.check``, ``native.contact``,
-``native.layout``, ``native.loop``, ``native.neighbors``, ``state``.
+``native.layout``, ``native.loop``, ``native.neighbors``, ``relax``, ``state``.
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ from ..contacts import SLIDING, overlaps
 from ..diagnostics import Diagnostics
 from ..errors import DiskpileError
 from ..law import ContactLaw
+from ..relax import RestCriteria
 from ..state import ContactForces, Neighbors, State
 from . import check, layout, loop
 from .contact import MAX_OVERLAP, overlap_limit
@@ -321,10 +322,9 @@ class Engine:
         return self.check()[0]
 
     def check(self, rattler_contacts: int = 2,
-              fast_speed: float = math.inf) -> tuple[Diagnostics, dict]:
+              fast_speed: float = math.inf) -> tuple[Diagnostics, RestCriteria]:
         """The protocol's check of the current state, compiled (:mod:`.check`): its
-        :class:`Diagnostics` and the rest criteria of
-        :class:`~diskpile.relax.RestCriteria` as a dict, for a rule of
+        :class:`Diagnostics` and :class:`~diskpile.relax.RestCriteria` for a rule of
         ``rattler_contacts`` and ``max_speed`` = ``fast_speed`` [m/s]. The same numbers,
         to rounding, as :func:`~diskpile.diagnostics.diagnostics` and
         :func:`~diskpile.relax.rest_criteria` of :meth:`state`."""
@@ -340,9 +340,10 @@ class Engine:
                         max_speed=f["max_speed"], unbalanced=f["unbalanced"],
                         contacts=int(f["contacts"]), base_contacts=int(f["base_contacts"]),
                         sliding=int(f["sliding"]))
-        rest = {"unbalanced": f["unbalanced_carrying"], "max_speed": f["max_speed_carrying"],
-                "kinetic_per_disk": f["kinetic_per_disk"], "rattlers": int(f["rattlers"]),
-                "rattler_max_speed": f["rattler_max_speed"],
-                "contacts": int(f["force_contacts"]), "fast": int(f["fast"]),
-                "carrying": int(f["carrying"])}
+        rest = RestCriteria(unbalanced=f["unbalanced_carrying"],
+                            max_speed=f["max_speed_carrying"],
+                            kinetic_per_disk=f["kinetic_per_disk"], rattlers=int(f["rattlers"]),
+                            rattler_max_speed=f["rattler_max_speed"],
+                            contacts=int(f["force_contacts"]), fast=int(f["fast"]),
+                            carrying=int(f["carrying"]))
         return d, rest
