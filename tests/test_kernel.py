@@ -319,6 +319,54 @@ def test_csr_index_matches_numpy_sorts(rng, n, npairs):
     np.testing.assert_array_equal(trow, np.searchsorted(pairs[want, 1], np.arange(n + 1)))
 
 
+@pytest.mark.parametrize("law", LAWS)
+@pytest.mark.parametrize("n, npairs", [(1, 0), (50, 200), (3000, 9000)])
+def test_pair_index_and_state_match_numpy(rng, law, n, npairs):
+    """layout.index and layout.pair_state (compiled) against the NumPy forms they replaced:
+    dtypes, values and dashpots bit for bit (both damping modes), each array its own."""
+    i, j = rng.integers(0, n, npairs), rng.integers(0, n, npairs)
+    a, b = np.minimum(i, j), np.maximum(i, j)
+    pairs = np.unique(np.stack([a[a < b], b[a < b]], 1), axis=0).astype(np.int64)
+    pairs = pairs.reshape(-1, 2)
+    radius, mass = rng.uniform(3e-3, 4e-3, n), rng.uniform(1e-3, 2e-3, n)
+    vec = law.as_array()
+    idx = layout.index(pairs, radius, mass, vec, 2)
+    if vec[7] > 0.0:
+        mi, mj = mass[pairs[:, 0]], mass[pairs[:, 1]]
+        eta = vec[7] * np.sqrt(mi * mj / (mi + mj))
+    else:
+        eta = np.full(len(pairs), vec[2])
+    row, trow, tcol = layout._csr(pairs, n)
+    want = [pairs[:, 0].astype(np.uint32), pairs[:, 1].astype(np.uint32),
+            row.astype(np.uint64), trow.astype(np.uint64), tcol.astype(np.uint32),
+            layout.chunks(row, trow, 2).astype(np.uint32), radius[pairs[:, 0]],
+            radius[pairs[:, 1]], eta]
+    for got, exp in zip(idx, want):
+        assert got.dtype == exp.dtype
+        np.testing.assert_array_equal(got, exp)
+    xi, shift = rng.normal(size=len(pairs)), rng.integers(-1, 2, (len(pairs), 2))
+    fn = rng.uniform(size=len(pairs))
+    prs = layout.pair_state(xi, shift, 0.2, 0.3, fn=fn, ft=2.5)
+    want = [xi, fn, np.full(len(pairs), 2.5), shift[:, 0] * 0.2, shift[:, 1] * 0.3,
+            np.zeros(len(pairs)), np.zeros(len(pairs)), np.zeros(len(pairs), np.int8)]
+    for got, exp in zip(prs, want):
+        assert got.dtype == exp.dtype
+        np.testing.assert_array_equal(got, exp)
+    arrays = list(prs) + [xi, fn]
+    assert not any(np.shares_memory(u, v) for k, u in enumerate(arrays) for v in arrays[:k])
+
+
+def test_max_speed_matches_numpy(rng):
+    """neighbors._max_speed2 against NumPy's max of the squared speeds: none, NaN, views."""
+    vel = rng.normal(size=(500, 2))
+    kin = np.zeros((500, 8))
+    kin[:, 2:4] = vel
+    assert neighbors._max_speed2(kin[:, 2:4]) == np.max(vel[:, 0]**2 + vel[:, 1]**2)
+    assert neighbors._max_speed2(np.zeros((0, 2))) == 0.0
+    vel[7, 1] = np.nan
+    assert np.isnan(neighbors._max_speed2(vel))
+
+
 def test_state_views_alias_the_engine_and_copies_do_not(rng):
     from diskpile.native import Engine
 

@@ -328,7 +328,9 @@ class IntegrationConfig(Section):
         skin_min_dmax: smallest Verlet skin [-], > 0 and <= ``skin_dmax`` (float). Between the two
             the engine sizes the skin at each neighbour-list build to the fastest disk (about
             ``diskpile.native.neighbors.REBUILD_STEPS`` steps between builds), so a pile at rest
-            lists few more pairs than it has contacts; equal values give a fixed skin.
+            lists few more pairs than it has contacts; equal values give a fixed skin. The
+            skins change the work per step and, by rounding, the realization of the pile
+            (:class:`diskpile.native.Engine`).
         threads: number of threads of the numba engine, >= 1 (int).
         diag_every: steps between diagnostics records, >= 1 (int).
     """

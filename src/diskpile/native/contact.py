@@ -45,18 +45,22 @@ def contact_law(delta, vn, vt, xi, eta_n, kn, kt, eta_t, mu, dt):
     return fn, ft, xi_new
 
 
-def pair_dashpots(pairs, mass, law) -> np.ndarray:
-    """(P,) normal dashpot [kg/s] of each pair (i, j) of ``pairs`` (P, 2): ``law``'s eta_n,
-    or with a restitution coefficient (``law[7]`` > 0) law[7] * sqrt(reduced mass), in
-    the rounding of the step loops, which take them from here (one load per pair instead
+@jit()
+def pair_dashpots(pairs, mass, law):
+    """(P,) normal dashpot [kg/s] of each pair (i, j) of ``pairs`` (P, 2) int64: ``law``'s
+    eta_n, or with a restitution coefficient (``law[7]`` > 0) law[7] * sqrt(reduced mass),
+    in the rounding of the step loops, which take them from here (one load per pair instead
     of a branch on the damping mode and two gathers of the masses: 4 % of a step)."""
-    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
-    mass = np.asarray(mass, dtype=np.float64)
-    coef = float(law[7])
-    if coef > 0.0:
-        mi, mj = mass[pairs[:, 0]], mass[pairs[:, 1]]
-        return coef * np.sqrt(mi * mj / (mi + mj))
-    return np.full(len(pairs), float(law[2]))
+    npairs = pairs.shape[0]
+    eta = np.empty(npairs)
+    coef = law[7]
+    for p in range(npairs):
+        if coef > 0.0:
+            mi, mj = mass[pairs[p, 0]], mass[pairs[p, 1]]
+            eta[p] = coef * math.sqrt(mi * mj / (mi + mj))
+        else:
+            eta[p] = law[2]
+    return eta
 
 
 @jit()

@@ -55,8 +55,12 @@ class Engine:
             sizes the skin to the fastest disk, ``2 * REBUILD_STEPS * v_max * dt`` within
             [skin_min, skin], and a call of :meth:`advance` rebuilds a list whose skin is
             more than twice that size (a pile come to rest). Pass ``skin_min = skin`` for
-            a fixed skin. Forces never depend on the skin (pairs apart add nothing, the
-            rest keep their order), only the work per step does.
+            a fixed skin. The force law does not depend on the skin (pairs apart add
+            nothing, the rest keep their order), but the trajectory's rounding does: each
+            build folds the positions into the box (x - k * width), and when that happens
+            depends on the skin, so another skin gives another realization of a chaotic
+            pile (measured: the paper's pile, seed 2, dt 3.16e-6 s, deposited at
+            skin_dmax 0.1 and 0.2: disks up to 1.7 cm apart).
         threads: 1 runs the serial kernel; more runs the multithreaded twin (same bits).
     """
 

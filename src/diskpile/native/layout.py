@@ -99,16 +99,27 @@ class PairIndex(NamedTuple):
 def pair_state(xi, shift, width, height, fn=0.0, ft=0.0) -> PairState:
     """The :class:`PairState` of a list with springs ``xi`` (P,) [m] and periodic images
     ``shift`` (P, 2) int in a box of periods ``width``, ``height`` [m] (height 0: not
-    periodic); forces ``fn``, ``ft`` (P,) [N], default zero."""
-    npairs = len(xi)
-    shift = np.asarray(shift).reshape(-1, 2)
+    periodic); forces ``fn``, ``ft`` (P,) [N], or one value for all, default zero."""
+    prs = PairState(*_pair_arrays(np.asarray(xi, dtype=np.float64),
+                                  np.asarray(shift, dtype=np.int64).reshape(-1, 2),
+                                  float(width), float(height)))
+    prs.fn[:] = fn
+    prs.ft[:] = ft
+    return prs
 
-    def column(value):
-        return np.array(np.broadcast_to(np.asarray(value, dtype=np.float64), (npairs,)))
 
-    return PairState(column(xi), column(fn), column(ft), shift[:, 0] * float(width),
-                 shift[:, 1] * float(height), np.zeros(npairs), np.zeros(npairs),
-                 np.zeros(npairs, np.int8))
+@jit()
+def _pair_arrays(xi, shift, width, height):
+    """The fields of :func:`pair_state`'s PairState with zero forces, each a new array,
+    in one compiled call (NumPy's copies took ~60 us of a 495-disk list's rebuild)."""
+    npairs = xi.shape[0]
+    sx = np.empty(npairs)
+    sy = np.empty(npairs)
+    for p in range(npairs):
+        sx[p] = shift[p, 0] * width
+        sy[p] = shift[p, 1] * height
+    return (xi.copy(), np.zeros(npairs), np.zeros(npairs), sx, sy, np.zeros(npairs),
+            np.zeros(npairs), np.zeros(npairs, np.int8))
 
 
 def index(pairs, radius, mass, law, nchunk) -> PairIndex:
@@ -119,15 +130,30 @@ def index(pairs, radius, mass, law, nchunk) -> PairIndex:
             and masses [kg]; law: (8,) the contact law's parameter vector; nchunk: disk
             chunks (threads).
     """
-    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
-    radius = np.asarray(radius, dtype=np.float64)
-    n = len(radius)
-    row, trow, tcol = _csr(pairs, n)
-    return PairIndex(np.ascontiguousarray(pairs[:, 0], dtype=np.uint32),
-                     np.ascontiguousarray(pairs[:, 1], dtype=np.uint32),
-                     row.astype(np.uint64), trow.astype(np.uint64), tcol.astype(np.uint32),
-                     chunks(row, trow, nchunk).astype(np.uint32), radius[pairs[:, 0]],
-                     radius[pairs[:, 1]], pair_dashpots(pairs, mass, law))
+    return PairIndex(*_index(np.asarray(pairs, dtype=np.int64).reshape(-1, 2),
+                             np.asarray(radius, dtype=np.float64),
+                             np.asarray(mass, dtype=np.float64),
+                             np.asarray(law, dtype=np.float64), int(nchunk)))
+
+
+@jit()
+def _index(pairs, radius, mass, law, nchunk):
+    """The fields of :func:`index`'s PairIndex, in one compiled call (in NumPy its
+    conversions and gathers were ~45 us of a 495-disk list's ~200 us rebuild)."""
+    npairs = pairs.shape[0]
+    row, trow, tcol = _csr(pairs, radius.shape[0])
+    pair_i = np.empty(npairs, np.uint32)
+    pair_j = np.empty(npairs, np.uint32)
+    rad_i = np.empty(npairs)
+    rad_j = np.empty(npairs)
+    for p in range(npairs):
+        pair_i[p] = pairs[p, 0]
+        pair_j[p] = pairs[p, 1]
+        rad_i[p] = radius[pairs[p, 0]]
+        rad_j[p] = radius[pairs[p, 1]]
+    return (pair_i, pair_j, row.astype(np.uint64), trow.astype(np.uint64),
+            tcol.astype(np.uint32), chunks(row, trow, nchunk).astype(np.uint32), rad_i,
+            rad_j, pair_dashpots(pairs, mass, law))
 
 
 def body_forces(mass, gravity, external=None) -> np.ndarray:

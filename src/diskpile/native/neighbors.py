@@ -302,6 +302,18 @@ def carry_history(old_pairs, old_xi, new_pairs, n):
     return xi
 
 
+@jit()
+def _max_speed2(vel):
+    """The largest squared speed [m^2/s^2] of velocities ``vel`` (N, 2) [m/s], 0 for none
+    (NaN where one is NaN, as NumPy's max)."""
+    top = 0.0
+    for i in range(vel.shape[0]):
+        s = vel[i, 0] * vel[i, 0] + vel[i, 1] * vel[i, 1]
+        if s > top or s != s:
+            top = s
+    return top
+
+
 class NeighborList:
     """The Verlet list of a running engine and the arrays the step loops take from it.
 
@@ -337,7 +349,7 @@ class NeighborList:
     def sized_skin(self, vel, dt: float) -> float:
         """The skin [m] for a list built now, for velocities ``vel`` (N, 2) [m/s] and time
         step ``dt`` [s]."""
-        vmax = float(np.sqrt(np.max(vel[:, 0]**2 + vel[:, 1]**2, initial=0.0)))
+        vmax = math.sqrt(_max_speed2(vel))
         want = 2.0 * REBUILD_STEPS * vmax * dt
         return float(min(self.skin_max, max(self.skin_min, want))) if math.isfinite(want) \
             else self.skin_max
