@@ -225,7 +225,7 @@ def _circles(ax, pos, radius, width, color=None, cmap=None, norm=None):
         col.set_norm(norm)
     else:
         col.set_facecolor(color)
-    ax.add_collection(col)
+    ax.add_collection(col, autolim=False)     # every caller sets the limits (_box)
     return col
 
 
@@ -238,16 +238,19 @@ def _box(ax, width, top):
     ax.set_aspect("equal")
 
 
-def _clip(poly: np.ndarray, normal: np.ndarray, offset: float) -> np.ndarray:
-    """The part of the convex polygon ``poly`` (k, 2) where ``normal . x <= offset``."""
-    d = poly @ normal - offset
+def _clip(poly: list, nx: float, ny: float, offset: float) -> list:
+    """The part of the convex polygon ``poly`` (a list of (x, y) vertices) where
+    ``nx x + ny y <= offset``, in plain floats (NumPy's per-vertex calls made the 2,900
+    clips of a 495-disk pile ~0.15 s)."""
+    d = [x * nx + y * ny - offset for x, y in poly]
     out = []
-    for a, b, da, db in zip(poly, np.roll(poly, -1, axis=0), d, np.roll(d, -1)):
+    for a, b, da, db in zip(poly, poly[1:] + poly[:1], d, d[1:] + d[:1]):
         if da <= 0:
             out.append(a)
         if da * db < 0:
-            out.append(a + (b - a) * (da / (da - db)))
-    return np.array(out)
+            t = da / (da - db)
+            out.append((a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t))
+    return out
 
 
 def voronoi_cells(tess: Tessellation) -> list[np.ndarray]:
@@ -263,14 +266,17 @@ def voronoi_cells(tess: Tessellation) -> list[np.ndarray]:
     """
     ends = np.concatenate([tess.pairs[:, 0], tess.pairs[:, 1]])
     branch = np.concatenate([tess.branch, -tess.branch])
+    order = np.argsort(ends, kind="stable")
+    first = np.searchsorted(ends[order], np.arange(len(tess.pos) + 1))
     far = tess.width + tess.top
+    top = float(tess.top)
     cells = []
-    for i, (x, y) in enumerate(tess.pos):
-        poly = np.array([[x - far, 0.0], [x + far, 0.0], [x + far, tess.top],
-                         [x - far, tess.top]])
-        for b in branch[ends == i]:
-            poly = _clip(poly, b, b @ tess.pos[i] + 0.5 * b @ b)
-        cells.append(poly)
+    for i, (x, y) in enumerate(tess.pos.tolist()):
+        poly = [(x - far, 0.0), (x + far, 0.0), (x + far, top), (x - far, top)]
+        for k in order[first[i]:first[i + 1]]:
+            bx, by = branch[k].tolist()
+            poly = _clip(poly, bx, by, bx * x + by * y + 0.5 * (bx * bx + by * by))
+        cells.append(np.array(poly))
     return cells
 
 
@@ -309,8 +315,10 @@ def fig_pile(frame: Frame, tess: Tessellation | None = None) -> Figure:
     for label, which, face in kinds:     # each kind one compound path: one draw call
         polys = [cells[i] + np.array([shift[i] + s * w, 0.0])
                  for i in np.flatnonzero(which) for s in (-1, 0, 1)]
-        ax2.add_patch(PathPatch(_closed_path(polys), facecolor=face, edgecolor="#1f4e8c",
-                                linewidth=0.6, label=f"{label} ({which.sum()})"))
+        # add_artist: the limits are set (_box), and add_patch's walk over the path's
+        # segments for them took ~0.3 s of this figure
+        ax2.add_artist(PathPatch(_closed_path(polys), facecolor=face, edgecolor="#1f4e8c",
+                                 linewidth=0.6, label=f"{label} ({which.sum()})"))
     # every triangle's three edges at the three periodic shifts, vertex 0 in [0, W): one
     # line broken by NaNs (a collection of ~8,000 segments took the PDF backend ~0.5 s)
     tv = tess.tri_vertices.copy()                                      # (T, 3, 2)
@@ -357,7 +365,8 @@ def fig_force_chains(frame: Frame) -> Figure:
     scale = 4.0 / fn.max() if fn.size and fn.max() > 0 else 0.0
     segs, which = _segments(frame)
     lw = np.maximum(fn[which] * scale, 0.05)
-    ax.add_collection(LineCollection(segs, linewidths=lw, colors="#b2182b", capstyle="round"))
+    ax.add_collection(LineCollection(segs, linewidths=lw, colors="#b2182b", capstyle="round"),
+                      autolim=False)
     _box(ax, w, top)
     ax.set_title(f"force chains ({len(fn)} contacts; max fn = {fn.max() if fn.size else 0:.3g} N)")
     ax.set_xlabel("x (m)")
@@ -379,7 +388,7 @@ def fig_contact_changes(before: Frame, panels: list[tuple[str, dict]]) -> Figure
         _circles(ax, before.pos, before.radius, w, color="#f4f4f4")
         segs, which = _segments(before)
         ax.add_collection(LineCollection(segs, linewidths=np.maximum(fn[which] * scale, 0.05),
-                                         colors="0.6"))
+                                         colors="0.6"), autolim=False)
         counts = []
         for key, color in (("opened", "#d7301f"), ("sliding", "#1a9850"),
                            ("closed", "#2166ac")):
@@ -389,7 +398,7 @@ def fig_contact_changes(before: Frame, panels: list[tuple[str, dict]]) -> Figure
                 continue
             segs, _ = _segments(frame, mask)
             ax.add_collection(LineCollection(segs, linewidths=2.0, colors=color,
-                                             label=key))
+                                             label=key), autolim=False)
             counts.append(f"{key} {len(segs) // 3}")
         _box(ax, w, top)
         ax.set_title(f"{title}\n{', '.join(counts)}", fontsize=8)
