@@ -16,7 +16,9 @@ the same full step on a shared VM: the machine code's placement and the host's m
 differ between processes.) Removing the pair loop or its sums leaves the pile out of
 balance, so those variants, and a control "full at dt = 1e-12 s", step at dt = 1e-12 s,
 where the pile stays put (no rebuild, no flagged overlap) and the loops do the same work
-(no branch of the step depends on dt).
+(no branch of the step depends on dt). So do the two variants that price the pair loop's
+gathers of the disks' records: the same arithmetic, with j's (then i's too) kinematics
+read from per-pair arrays in sequence instead.
 """
 
 from __future__ import annotations
@@ -42,6 +44,20 @@ SUMS = [("for k in range(trow[i], trow[i + 1]):", "for k in range(trow[i], trow[
 DRIFT = "if not close:  # and the drift"
 NO_PAIRS = (PAIRS, PAIRS.replace("(t + 1)", "t"))
 NO_DRIFT = (DRIFT, DRIFT.replace("not close", "False"))
+#: the pair loop with the neighbour j's kinematics (x, y, vx, vy, w: gathered from its
+#: record) read instead from per-pair arrays in sequence, and then i's too: the same
+#: arithmetic on other (finite) numbers, with the overlap flag off so that the nonsense
+#: distances stop nothing (no branch of the pair loop depends on the values)
+NO_FLAG = ("o = touching & (delta > lim)", "o = touching & (delta > 1e300)")
+J_READS = [("dx = kin[b + X] + sx[p]", "dx = rad_i[p] + sx[p]"),
+           ("dy = kin[b + Y] + sy[p]", "dy = rad_j[p] + sy[p]"),
+           ("kin[a + VX] - kin[b + VX], kin[a + VY] - kin[b + VY]",
+            "kin[a + VX] - eta_p[p], kin[a + VY] - sx[p]"),
+           ("fma(kin[b + W], rj, kin[a + W] * ri)", "fma(sy[p], rj, kin[a + W] * ri)")]
+IJ_READS = J_READS[:2] + [("sx[p] - kin[a + X]", "sx[p] - xi[p]"),
+                          ("sy[p] - kin[a + Y]", "sy[p] - eta_p[p]"),
+                          (J_READS[2][0], "rad_j[p] - eta_p[p], rad_i[p] - sx[p]"),
+                          (J_READS[3][0], "fma(sy[p], rj, sx[p] * ri)")]
 #: name -> edits (old, new) of native/loop.py; "full" is the engine as it is
 VARIANTS = {
     "full": [],
@@ -49,6 +65,8 @@ VARIANTS = {
     "no pair loop": [NO_PAIRS],
     "no pair loop, no pair sums": [NO_PAIRS, *SUMS],
     "no pair loop, no pair sums, no drift": [NO_PAIRS, *SUMS, NO_DRIFT],
+    "pair loop without j's gathers": [*J_READS, NO_FLAG],
+    "pair loop without gathers": [*IJ_READS, NO_FLAG],
 }
 
 #: dt [s] of the variants that leave the pile out of balance (and of the control)
@@ -134,7 +152,11 @@ def main(argv=None):
              ("drift (position, skin test) in the disk loop",
               us["no pair loop, no pair sums"] - us["no pair loop, no pair sums, no drift"]),
              ("the rest of the disk loop (registers, base, kicks, angle, gravity reset)",
-              us["no pair loop, no pair sums, no drift"])]
+              us["no pair loop, no pair sums, no drift"]),
+             ("of the pair loop: the gathers of j's kinematics (against the control)",
+              us["full at dt = 1e-12 s"] - us["pair loop without j's gathers"]),
+             ("of the pair loop: the gathers of i's kinematics",
+              us["pair loop without j's gathers"] - us["pair loop without gathers"])]
     lines = [SECTION[0], "## Where a step goes (`benchmarks/ablate.py`)", "",
              "- command: `.venv/bin/python benchmarks/ablate.py --write BENCHMARKS.md`",
              f"- date: {datetime.date.today()}; machine: {machine()}",
