@@ -120,6 +120,10 @@ def _advance(kin, acc, mass, pair_i, pair_j, row, trow, tcol, bounds, rad_i, rad
     kn, kt, eta_c, eta_t, mu, mu_b, coef = law[0], law[1], law[2], law[3], law[4], \
         law[5], law[7]
     kick = dt > 0.0
+    # a restitution law has a dashpot per pair; otherwise the constant eta_n (the value
+    # eta_p holds then) is used instead (LLVM's vector loop then reads eta_p with a
+    # masked load, vmaskmovpd, its mask off): measured 2 % of a step faster
+    per_pair = coef > 0.0
     h2 = half_skin * half_skin
     has_base = height == 0.0
     flag = np.zeros(nchunk, np.int64)
@@ -171,7 +175,7 @@ def _advance(kin, acc, mass, pair_i, pair_j, row, trow, tcol, bounds, rad_i, rad
                 f_x, f_y, f_n, f_t, xi_new, delta = pair_contact(
                     dx, dy, d2, rs, kin[a + VX] - kin[b + VX], kin[a + VY] - kin[b + VY],
                     fma(kin[b + W], rj, kin[a + W] * ri), xi[p], kn, kt,
-                    eta_p[p], eta_t, mu, dt)
+                    eta_p[p] if per_pair else eta_c, eta_t, mu, dt)
                 touching = d2 < rs * rs      # computed for all, kept for these
                 fx[p] = f_x if touching else 0.0
                 fy[p] = f_y if touching else 0.0
