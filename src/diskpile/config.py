@@ -331,7 +331,9 @@ class IntegrationConfig(Section):
             lists few more pairs than it has contacts; equal values give a fixed skin. The
             skins change the work per step and, by rounding, the realization of the pile
             (:class:`diskpile.native.Engine`).
-        threads: number of threads of the numba engine, >= 1 (int).
+        threads: number of threads of the numba engine, >= 1 (int); the same trajectory
+            for any number. Small piles run faster on one: on the 2-vCPU AMD VM of
+            docs/performance.md two threads pay from ~1,200 disks on.
         diag_every: steps between diagnostics records, >= 1 (int).
     """
 
