@@ -27,7 +27,12 @@ Each run has a warm-up at the benchmark dt, then the at-rest check (vertical bas
 = weight within 1e-3, the same touching contacts as diskpile's pile within 1 %), then the
 timed steps (only those: LAMMPS's "Loop time" of the last ``run``, YADE's
 ``O.run(N, True)``, diskpile's ``Engine.advance(N)``). The engines alternate run by run
-(A B C A B C ...); medians over the repetitions. A peer that is missing, fails or fails
+(A B C A B C ...); medians over the repetitions. Each engine's timed runs last about the
+same wall time (``--seconds``, default 1.5 s): a first, uncounted run of ``--steps``
+steps calibrates each engine's step count (never below ``--steps``), so that a fast
+engine's runs are not a fraction of a slow one's and sample the host's moments alike
+(with one count for all, diskpile's runs were 0.2 s beside LAMMPS's 1-2 s, and on a
+loaded VM their spread was twice LAMMPS's). A peer that is missing, fails or fails
 the check is reported with the reason, never left out.
 
 ``--paper`` times the whole protocol of a config (``diskpile run CONFIG`` against
@@ -114,8 +119,12 @@ def at_rest(r, contacts: int) -> str | None:
     return None
 
 
-def bench(n: int, steps: int, warmup: int, cores_list, reps: int, engines, work: Path):
-    """The pile's contacts and {(engine, cores): {"runs": [Result], "error": str | None}}."""
+def bench(n: int, steps: int, warmup: int, cores_list, reps: int, engines, work: Path,
+          seconds: float):
+    """The pile's contacts and {(engine, cores): {"runs": [Result], "steps": int, "error":
+    str | None}}: ``reps`` timed runs of each engine of "steps" steps each, that count
+    calibrated by a first run of ``steps`` steps to last ``seconds`` [s] (at least
+    ``steps``)."""
     st = pile(n, log)
     contacts = pile_facts(st)["contacts"]
     preps, out = {}, {}
@@ -129,41 +138,44 @@ def bench(n: int, steps: int, warmup: int, cores_list, reps: int, engines, work:
             error = str(err)
             log(f"  {name}: {err}")
         for c in cores_list:
-            out[name, c] = {"runs": [], "error": error}
-    for rep in range(reps):
+            out[name, c] = {"runs": [], "steps": steps, "error": error}
+    for rep in range(reps + 1):        # rep 0: the calibration, not counted
         for c in cores_list:
             for name in engines:
                 cell = out[name, c]
                 if cell["error"]:
                     continue
                 try:
-                    r = ENGINES[name].run(preps[name], c, warmup, steps)
+                    r = ENGINES[name].run(preps[name], c, warmup, cell["steps"])
                 except (PeerError, OSError) as err:
                     cell["error"] = str(err)
                     log(f"  {name}, {c} cores: {err}")
                     continue
-                cell["runs"].append(r)
                 bad = at_rest(r, contacts)
-                log(f"  rep {rep + 1}/{reps}, {n} disks, {c} cores, {name}: {r.wall:.3f} s, "
-                    f"{n * steps / r.wall / 1e6:.2f} M p-steps/s; at rest: base/weight-1 "
-                    f"{r.base / r.weight - 1:+.1e}, {r.contacts} contacts"
-                    + (f" -- {bad}" if bad else ""))
+                log(f"  rep {rep}/{reps}, {n} disks, {c} cores, {name}: {r.wall:.3f} s, "
+                    f"{cell['steps']:,} steps, {n * cell['steps'] / r.wall / 1e6:.2f} M "
+                    f"p-steps/s; at rest: base/weight-1 {r.base / r.weight - 1:+.1e}, "
+                    f"{r.contacts} contacts" + (f" -- {bad}" if bad else ""))
                 if bad:
                     cell["error"] = bad
+                elif rep == 0:
+                    cell["steps"] = max(steps, round(seconds * steps / max(r.wall, 1e-9)))
+                else:
+                    cell["runs"].append(r)
     return contacts, out
 
 
-def table(results, steps_of) -> list[str]:
+def table(results) -> list[str]:
     lines = [("| disks (contacts) | cores | engine | at rest: base/weight - 1, contacts "
               "| wall [s] (steps) | M particle-steps/s, median (min - max) "
               "| diskpile / engine |"),
              "|---|---|---|---|---|---|---|"]
     for n, (contacts, res) in results.items():
-        steps = steps_of[n]
         med = {}
         for (name, c), cell in res.items():
             if cell["runs"] and not cell["error"]:
-                med[name, c] = float(np.median([n * steps / r.wall for r in cell["runs"]]))
+                med[name, c] = float(np.median([n * cell["steps"] / r.wall
+                                                for r in cell["runs"]]))
         order = sorted(res.items(), key=lambda kv: (kv[0][1], list(ENGINES).index(kv[0][0])))
         for (name, c), cell in order:
             runs = cell["runs"]
@@ -173,6 +185,7 @@ def table(results, steps_of) -> list[str]:
                 lines.append(f"| {n} ({contacts}) | {c} | {name} | {rest} | - | "
                              f"**failed**: {cell['error']} | - |")
                 continue
+            steps = cell["steps"]
             rates = [n * steps / r.wall for r in runs]
             wall = float(np.median([r.wall for r in runs]))
             ratio = (f"**{med['diskpile', c] / med[name, c]:.1f}x**"
@@ -199,7 +212,7 @@ def static(args, command: str) -> str:
             log(f"{n} disks: {steps_of[n]} steps after {warmup_of[n]} warm-up, "
                 f"{args.reps} reps, cores {args.cores}, {', '.join(args.engines)}")
             contacts, res = bench(n, steps_of[n], warmup_of[n], args.cores, args.reps,
-                                     args.engines, Path(tmp))
+                                  args.engines, Path(tmp), args.seconds)
             results[n] = (contacts, res)
     loads.append(load())
     ver = versions()
@@ -207,13 +220,14 @@ def static(args, command: str) -> str:
                             "(`benchmarks/peers/run.py`)", command, loads),
              "- engines: " + "; ".join(f"{k}: {ver[k]}" for k in args.engines),
              f"- dt = {DT:g} s, Table-1 law; medians of {args.reps} repetitions, engines "
-             "alternating (A B C A B C ...); warm-up "
+             f"alternating (A B C A B C ...), each engine's runs ~{args.seconds:g} s long "
+             "(its steps calibrated by a first, uncounted run); warm-up "
              + ", ".join(f"{warmup_of[n]:,}" for n in args.sizes) + " steps; cores = "
              "diskpile threads, LAMMPS MPI ranks, YADE OpenMP threads",
              ("- at rest: after the warm-up, the vertical base reaction / total weight - 1 "
              f"(limit {REST_BASE:g}) and the touching contacts, base included (limit "
              f"{REST_CONTACTS:.0%} of diskpile's pile), first repetition"), "",
-             *table(results, steps_of), "",
+             *table(results), "",
              ("The same pile: diskpile and YADE step the cached pile with its springs (YADE's "
              "elastic shear forces set from them); LAMMPS cannot load springs, so it settles "
              "the same positions back to rest itself (`lmp_peer.py`) and steps its restart. "
@@ -276,9 +290,13 @@ def main(argv=None):
     ap.add_argument("--sizes", type=int, nargs="+", default=list(DEFAULT_STEPS),
                     choices=list(DEFAULT_STEPS))
     ap.add_argument("--steps", type=int, nargs="+",
-                    help="timed steps, one per size (default 20,000 at 495, 1,000 at 10,000)")
+                    help="steps of the calibration run and the fewest timed, one per size "
+                         "(default 20,000 at 495, 1,000 at 10,000)")
     ap.add_argument("--warmup", type=int, help="warm-up steps (default steps/10, >= 200)")
     ap.add_argument("--reps", type=int, default=5)
+    ap.add_argument("--seconds", type=float, default=1.5,
+                    help="wall time of each engine's timed runs [s] (default 1.5): the "
+                         "steps are calibrated per engine, at least --steps")
     ap.add_argument("--cores", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--engines", nargs="+", default=list(ENGINES), choices=list(ENGINES))
     ap.add_argument("--paper", action="store_true",
