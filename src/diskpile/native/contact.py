@@ -49,8 +49,9 @@ def contact_law(delta, vn, vt, xi, eta_n, kn, kt, eta_t, mu, dt):
 def pair_dashpots(pairs, mass, law):
     """(P,) normal dashpot [kg/s] of each pair (i, j) of ``pairs`` (P, 2) int64: ``law``'s
     eta_n, or with a restitution coefficient (``law[7]`` > 0) law[7] * sqrt(reduced mass),
-    in the rounding of the step loops, which take them from here (one load per pair instead
-    of a branch on the damping mode and two gathers of the masses: 4 % of a step)."""
+    in the rounding of the step loops. With a restitution coefficient the pair loop takes
+    them from here (one load per pair instead of two gathers of the masses and a square
+    root: 4 % of a step); without one it uses eta_n itself, the value held here then."""
     npairs = pairs.shape[0]
     eta = np.empty(npairs)
     coef = law[7]
