@@ -31,7 +31,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from engine import DT, G, machine, pile, write_section
+from engine import DT, G, emit, machine, pile
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -41,9 +41,10 @@ SECTION = ("<!-- bench:ablate:start -->", "<!-- bench:ablate:end -->")
 PAIRS = "np.uint64(npairs * (t + 1) // nchunk)):"
 SUMS = [("for k in range(trow[i], trow[i + 1]):", "for k in range(trow[i], trow[i]):"),
         ("for p in range(row[i], row[i + 1]):", "for p in range(row[i], row[i]):")]
-DRIFT = "if not close:  # and the drift"
+DRIFT = "kin[a + X], kin[a + Y], far = drift(kin[a + X], kin[a + Y], vxi, vyi,"
 NO_PAIRS = (PAIRS, PAIRS.replace("(t + 1)", "t"))
-NO_DRIFT = (DRIFT, DRIFT.replace("not close", "False"))
+#: the drift's call made a tuple of its arguments, unused (the next line closes it)
+NO_DRIFT = (DRIFT, "far = False\n                    _ = (kin[a + X], kin[a + Y], vxi, vyi,")
 #: the pair loop with the neighbour j's kinematics (x, y, vx, vy, w: gathered from its
 #: record) read instead from per-pair arrays in sequence, and then i's too: the same
 #: arithmetic on other (finite) numbers, with the overlap flag off so that the nonsense
@@ -171,10 +172,7 @@ def main(argv=None):
               "|---|---|---|"]
     lines += [f"| {name} | {t:.2f} | {100 * t / med['full']:.0f} % |" for name, t in parts]
     lines.append(SECTION[1])
-    text = "\n".join(lines)
-    print(text)
-    if args.write:
-        write_section(args.write, text, *SECTION)
+    emit(lines, args.write, *SECTION)
 
 
 if __name__ == "__main__":

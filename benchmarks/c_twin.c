@@ -1,14 +1,15 @@
-/* The serial step loop of diskpile's native engine (src/diskpile/native/loop.py,
- * _advance with one chunk, and native/contact.py's contact_law and pair_contact), in C: the
- * same operations in the same order and rounding (explicit fma, no contraction), so that
- * it gives the engine's bits. benchmarks/c_twin.py compiles it with each C compiler it
- * finds, checks the bits against numba's loop and times the two in turns: is a C kernel
- * faster than numba's on this CPU? Not part of the package; when loop.py changes, this
- * file must follow it (c_twin.py stops on the first bit that differs).
+/* The serial step loop of diskpile's native engine (src/diskpile/native/loop.py: _advance
+ * with one chunk, its loops as there, and native/contact.py's contact_law and
+ * pair_contact), in C: the same operations in the same order and rounding (explicit fma,
+ * no contraction), so that it gives the engine's bits. benchmarks/c_twin.py compiles it
+ * with each C compiler it finds, checks the bits against numba's loop and times the two in
+ * turns: is a C kernel faster than numba's on this CPU? Not part of the package; when
+ * loop.py changes, this file must follow it (c_twin.py stops on the first bit that
+ * differs).
  *
  * advance() returns the status (0 OK, 1 REBUILD, 2 BAD) and writes (steps done, flagged
  * disk or -1, phase) to out[0..2], as loop.advance returns them. Arrays as loop.py's
- * (flat kin (N*8) and acc (N*4), pair arrays (P,), ref_pos and body (N, 2) C order). */
+ * (flat kin (N*8) and acc (N*4), pair arrays (P,), ref_pos and body flat (N*2)). */
 #include <math.h>
 #include <stdint.h>
 
@@ -120,10 +121,9 @@ int64_t advance(double *restrict kin, double *restrict acc, const double *restri
         int flagged = hit;
         int close = store || flagged;
         int moved = 0;
-        for (int64_t i = 0; i < n; i++) {
+        for (int64_t i = 0; i < n; i++) {      /* each disk's force: its sums, the base */
             double *k = kin + KF * i, *c = acc + AF * i;
             double yi = k[Y], ri = k[R];
-            double vxi = k[VX], vyi = k[VY], wi = k[W];
             double fxi = c[FX], fyi = c[FY], tqi = c[TQ];
             for (uint64_t q = trow[i]; q < trow[i + 1]; q++) {
                 uint32_t p = tcol[q];
@@ -133,30 +133,37 @@ int64_t advance(double *restrict kin, double *restrict acc, const double *restri
                 fxi += fx[p]; fyi += fy[p]; tqi = fma(ri, ft[p], tqi);
             }
             double delta = ri - yi;
-            double wri = wi * ri;
             if (has_base && delta > 0.0) {
                 double eta_n = coef > 0.0 ? coef * sqrt(mass[i]) : eta_c;
                 double fnb, ftb, xb;
-                contact_law(delta, -vyi, vxi + wri, xi_base[i], eta_n, kn, kt, eta_t, mu_b, dt,
-                            &fnb, &ftb, &xb);
+                contact_law(delta, -k[VY], k[VX] + k[W] * ri, xi_base[i], eta_n, kn, kt, eta_t,
+                            mu_b, dt, &fnb, &ftb, &xb);
                 xi_base[i] = xb; fn_base[i] = fnb; ft_base[i] = ftb;
                 fxi += ftb; fyi += fnb; tqi = fma(ri, ftb, tqi);
             } else {
                 xi_base[i] = fn_base[i] = ft_base[i] = 0.0;
             }
-            if (kick) HALF_KICK(k[KM], k[KI], fxi, fyi, tqi, vxi, vyi, wi);
-            if (close) {
-                c[FX] = fxi; c[FY] = fyi; c[TQ] = tqi;
-            } else {
-                HALF_KICK(k[KM], k[KI], fxi, fyi, tqi, vxi, vyi, wi);
-                c[TH] = fma(dt, wi, c[TH]);
-                c[FX] = body[2 * i]; c[FY] = body[2 * i + 1]; c[TQ] = 0.0;
-            }
-            if (kick) { k[VX] = vxi; k[VY] = vyi; k[W] = wi; }
-            if (!close) {
-                double x = k[X], y = yi;
+            c[FX] = fxi; c[FY] = fyi; c[TQ] = tqi;
+        }
+        if (!close) {       /* both half kicks, the angle, the drift: vectorized by clang */
+            for (int64_t i = 0; i < n; i++) {
+                double km = kin[KF * i + KM], ki = kin[KF * i + KI];
+                double vxi = kin[KF * i + VX], vyi = kin[KF * i + VY], wi = kin[KF * i + W];
+                double fxi = acc[AF * i + FX], fyi = acc[AF * i + FY], tqi = acc[AF * i + TQ];
+                HALF_KICK(km, ki, fxi, fyi, tqi, vxi, vyi, wi);
+                HALF_KICK(km, ki, fxi, fyi, tqi, vxi, vyi, wi);
+                acc[AF * i + TH] = fma(dt, wi, acc[AF * i + TH]);
+                acc[AF * i + FX] = body[2 * i]; acc[AF * i + FY] = body[2 * i + 1];
+                acc[AF * i + TQ] = 0.0;
+                kin[KF * i + VX] = vxi; kin[KF * i + VY] = vyi; kin[KF * i + W] = wi;
+                double x = kin[KF * i + X], y = kin[KF * i + Y];
                 moved |= drift(&x, &y, vxi, vyi, ref_pos[2 * i], ref_pos[2 * i + 1], dt, h2);
-                k[X] = x; k[Y] = y;
+                kin[KF * i + X] = x; kin[KF * i + Y] = y;
+            }
+        } else if (kick) {  /* the call's last step, or a flagged one: the closing kick */
+            for (int64_t i = 0; i < n; i++) {
+                double *k = kin + KF * i, *c = acc + AF * i;
+                HALF_KICK(k[KM], k[KI], c[FX], c[FY], c[TQ], k[VX], k[VY], k[W]);
             }
         }
         done++;

@@ -35,7 +35,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from engine import DT, G, machine, pile, write_section
+from engine import DT, G, emit, machine, pile
 
 HERE = Path(__file__).resolve().parent
 SOURCE = HERE / "c_twin.c"
@@ -90,8 +90,8 @@ class Case:
                          fn=prs.fn, ft=prs.ft, fx=prs.fx, fy=prs.fy, over=prs.over,
                          xi_base=e._xi_base, fn_base=e._fn_base, ft_base=e._ft_base)
         self.init = {k: v.copy() for k, v in self.init.items()}
-        self.ref = np.ascontiguousarray(nl.ref)
-        self.body = np.ascontiguousarray(e._body)
+        self.ref = np.ascontiguousarray(nl.ref).reshape(-1)        # flat, as loop.advance
+        self.body = np.ascontiguousarray(e._body).reshape(-1)      # passes them
         self.half_skin, self.pairs = 0.5 * e.skin, len(self.idx.pair_i)
 
     def fresh(self) -> dict:
@@ -190,10 +190,7 @@ def main(argv=None):
                              f"| **{statistics.median(v):.2f}** ({min(v):.2f}-{max(v):.2f}) | "
                              f"{statistics.median(r):.3f} ({min(r):.3f}-{max(r):.3f}) |")
     lines.append(SECTION[1])
-    text = "\n".join(lines)
-    print(text)
-    if args.write:
-        write_section(args.write, text, *SECTION)
+    emit(lines, args.write, *SECTION)
 
 
 if __name__ == "__main__":

@@ -217,6 +217,15 @@ def write_section(path: Path, text: str, start: str = SECTION_START, end: str = 
     path.write_text(new)
 
 
+def emit(lines: list[str], path: Path | None, start: str, end: str):
+    """Print the section ``lines`` (its markers included) and, with ``path``, write it
+    there (:func:`write_section`)."""
+    text = "\n".join(lines)
+    print(text)
+    if path:
+        write_section(path, text, start, end)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--write", metavar="FILE", help="write/replace the section in FILE")
