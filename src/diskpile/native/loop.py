@@ -22,8 +22,9 @@ Each step computes every listed pair in one flat loop (its force on i into its o
 no scatter: LLVM vectorizes it, with gathers of the disks), then every disk sums its
 forces in one fixed order: its body force, the reactions of its pairs (h < i, i) in list
 order, its own pairs (i, j > i) in list order, the base; then the kicks and drift pass
-follows (straight-line code that LLVM vectorizes across the disks). Disks live in two packed records
-per disk, pairs in flat arrays with unsigned indices (:mod:`diskpile.native.layout`). The
+follows (straight-line code that LLVM vectorizes across the disks). Disks live in two
+packed records per disk, pairs in flat arrays with unsigned indices
+(:mod:`diskpile.native.layout`). The
 multithreaded path runs the same loops on equal slices of the pairs and contiguous chunks
 of the disks, with the same arithmetic (:func:`pair_contact`, :func:`contact_law`) and
 summation order, so it gives bit-identical trajectories for any thread count.
