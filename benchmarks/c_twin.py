@@ -65,7 +65,11 @@ def builds(folder: Path) -> dict[str, ctypes.CDLL]:
             via = " via zig cc" if name == "zig cc" else ""
             label = f"{version(cmd)}{via}, {' '.join(FLAGS[:2] + tune)}"
             lib = folder / f"twin{len(out)}.so"
-            subprocess.run(cmd + FLAGS + tune + ["-o", str(lib), str(SOURCE)], check=True)
+            made = subprocess.run(cmd + FLAGS + tune + ["-o", str(lib), str(SOURCE)],
+                                  capture_output=True, text=True)
+            if made.returncode != 0:
+                why = (made.stderr.strip().splitlines() or ["?"])[-1]
+                raise SystemExit(f"c_twin.py: {label} could not compile {SOURCE.name}: {why}")
             out[label] = ctypes.CDLL(str(lib))
     return out
 
