@@ -203,6 +203,16 @@ def header(title: str, command: str, loads) -> list[str]:
             f"{loads[1]} at the end")]
 
 
+def neighbour_settings() -> str:
+    """The table's line on the neighbour lists: one skin for every engine."""
+    cfg = config.RunConfig()
+    return (f"- neighbour lists: every engine at a Verlet skin of {1e3 * cfg.skin_min:.2g} mm "
+            f"({cfg.integration.skin_min_dmax:g} D_max, the skin diskpile sizes for a pile at "
+            "rest; LAMMPS is faster with it than with 0.1 D_max); LAMMPS `neigh_modify delay 0 "
+            "every 1 check yes`, YADE `InsertionSortCollider(verletDist = skin / 2)`, "
+            "diskpile a rebuild when a disk has moved skin / 2")
+
+
 def static(args, command: str) -> str:
     steps_of = dict(zip(args.sizes, args.steps)) if args.steps else DEFAULT_STEPS
     warmup_of = {n: args.warmup or max(200, steps_of[n] // 10) for n in args.sizes}
@@ -224,6 +234,7 @@ def static(args, command: str) -> str:
              "(its steps calibrated by a first, uncounted run); warm-up "
              + ", ".join(f"{warmup_of[n]:,}" for n in args.sizes) + " steps; cores = "
              "diskpile threads, LAMMPS MPI ranks, YADE OpenMP threads",
+             neighbour_settings(),
              ("- at rest: after the warm-up, the vertical base reaction / total weight - 1 "
              f"(limit {REST_BASE:g}) and the touching contacts, base included (limit "
              f"{REST_CONTACTS:.0%} of diskpile's pile), first repetition"), "",

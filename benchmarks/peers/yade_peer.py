@@ -9,10 +9,9 @@ import subprocess
 from pathlib import Path
 
 import numpy as np
-from common import DT, G, PeerError, Result
+from common import DT, G, PeerError, Result, config_for
 
 from diskpile.contacts import overlaps
-from diskpile.native import Engine
 from diskpile.law import ContactLaw
 
 SCRIPT = Path(__file__).resolve().parent / "yade_script.py"
@@ -35,7 +34,7 @@ def prepare(st, folder: Path) -> Path:
     on_base = np.flatnonzero(dbase > 0)
     path = folder / "pile.npz"
     np.savez(path, pos=st.pos, radius=st.radius, mass=st.mass, width=st.box.width,
-             skin=Engine(st, law, DT).skin, kn=law.kn, kt=law.kt, eta_n=law.eta_n,
+             skin=config_for(st).skin_min, kn=law.kn, kt=law.kt, eta_n=law.eta_n,
              eta_t=law.eta_t, mu=law.mu, g=G, dt=DT, ci=i, cj=j, cfx=ft * n[:, 1],
              cfy=-ft * n[:, 0], bi=on_base, bfx=c.ft_base[on_base])
     if law.mu_base != law.mu:
