@@ -172,7 +172,7 @@ def main(argv=None):
               "|---|---|---|"]
     lines += [f"| {name} | {t:.2f} | {100 * t / med['full']:.0f} % |" for name, t in parts]
     lines.append(SECTION[1])
-    emit(lines, args.write, *SECTION)
+    emit("\n".join(lines), args.write, *SECTION)
 
 
 if __name__ == "__main__":

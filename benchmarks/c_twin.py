@@ -194,7 +194,7 @@ def main(argv=None):
                              f"| **{statistics.median(v):.2f}** ({min(v):.2f}-{max(v):.2f}) | "
                              f"{statistics.median(r):.3f} ({min(r):.3f}-{max(r):.3f}) |")
     lines.append(SECTION[1])
-    emit(lines, args.write, *SECTION)
+    emit("\n".join(lines), args.write, *SECTION)
 
 
 if __name__ == "__main__":

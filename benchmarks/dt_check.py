@@ -18,7 +18,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from engine import write_section
+from engine import emit
 
 from diskpile import config
 from diskpile.analysis import analyse
@@ -69,10 +69,7 @@ def main(argv=None):
         diff = max(abs(big[s][k] - small[s][k]) for s in small if s in big) / sd
         lines.append(f"| {k} | {m:.4g} +- {sd:.2g} | {pairs} | {diff:.2f} |")
     lines.append(END)
-    text = "\n".join(lines)
-    print(text)
-    if args.write:
-        write_section(args.write, text, START, END)
+    emit("\n".join(lines), args.write, START, END)
 
 
 if __name__ == "__main__":

@@ -217,13 +217,12 @@ def write_section(path: Path, text: str, start: str = SECTION_START, end: str = 
     path.write_text(new)
 
 
-def emit(lines: list[str], path: Path | None, start: str, end: str):
-    """Print the section ``lines`` (its markers included) and, with ``path``, write it
-    there (:func:`write_section`)."""
-    text = "\n".join(lines)
+def emit(text: str, path, start: str = SECTION_START, end: str = SECTION_END):
+    """Print the section ``text`` (its markers included) and, with a ``path`` (a file
+    name, or None), write it there (:func:`write_section`)."""
     print(text)
     if path:
-        write_section(path, text, start, end)
+        write_section(Path(path), text, start, end)
 
 
 def main(argv=None):
@@ -247,10 +246,7 @@ def main(argv=None):
     exe = os.path.relpath(sys.executable) if sys.executable.startswith(os.getcwd()) \
         else sys.executable
     command = shlex.join([exe, os.path.relpath(__file__)] + sys.argv[1:])
-    text = report(results, facts, command, args.reps)
-    print(text)
-    if args.write:
-        write_section(Path(args.write), text)
+    emit(report(results, facts, command, args.reps), args.write)
 
 
 if __name__ == "__main__":

@@ -22,7 +22,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from engine import machine, write_section
+from engine import emit, machine
 
 from diskpile import config
 from diskpile.protocol import Experiment
@@ -66,9 +66,7 @@ def main(argv=None):
                       f"- machine: {machine()}", "- config: `configs/paper.toml` (495 disks)",
                       "", "| dt [s] | threads | status | steps | wall [s] | per stage: "
                       "simulated / wall |", "|---|---|---|---|---|---|", *rows, END])
-    if args.write:
-        write_section(args.write, text, START, END)
-    print(text)
+    emit(text, args.write, START, END)
 
 
 if __name__ == "__main__":

@@ -30,7 +30,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from engine import DT, G, machine, pile, write_section
+from engine import DT, G, emit, machine, pile
 
 from diskpile import config
 from diskpile.diagnostics import diagnostics
@@ -173,9 +173,7 @@ def main(argv=None):
                                           args.threads, out, log)
     command = shlex.join(["python", "benchmarks/soak.py", *sys.argv[1:]])
     text, ok = report(rows, written, steps, wall, args.threads, command)
-    print(text)
-    if args.write:
-        write_section(args.write, text, START, END)
+    emit(text, args.write, START, END)
     return 0 if ok else 1
 
 

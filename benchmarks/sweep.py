@@ -27,7 +27,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from engine import machine, write_section
+from engine import emit, machine
 
 from diskpile.analysis import Options
 from diskpile.config import load
@@ -98,10 +98,7 @@ def main(argv=None):
                   f"{meta['wall_s'] / 60:.1f} min on {meta['workers']}: "
                   f"{3600 * meta['piles'] / meta['wall_s']:.0f} piles per hour "
                   f"({meta['date'][:10]})."]
-    text = "\n".join(lines + [END])
-    print(text)
-    if args.write:
-        write_section(args.write, text, START, END)
+    emit("\n".join(lines + [END]), args.write, START, END)
 
 
 if __name__ == "__main__":

@@ -59,7 +59,7 @@ import native
 import numpy as np
 import yade_peer
 from common import DT, PeerError
-from engine import machine, pile, pile_facts, write_section
+from engine import emit, machine, pile, pile_facts
 
 from diskpile import config
 from diskpile.runfile import RunFileError, load_run
@@ -322,10 +322,7 @@ def main(argv=None):
     command = shlex.join([os.path.relpath(sys.executable) if sys.executable.startswith(
         str(ROOT)) else sys.executable, os.path.relpath(__file__), *sys.argv[1:]])
     text = paper(args, command) if args.paper else static(args, command)
-    print(text)
-    if args.write:
-        start, end = (PAPER_START, PAPER_END) if args.paper else (START, END)
-        write_section(Path(args.write), text, start, end)
+    emit(text, args.write, *((PAPER_START, PAPER_END) if args.paper else (START, END)))
 
 
 if __name__ == "__main__":
