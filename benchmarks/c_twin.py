@@ -78,9 +78,6 @@ class Case:
     """An engine's arrays at a step boundary, and the calls of numba's and a C step loop
     on fresh copies of its state arrays."""
 
-    STATE = ("kin", "acc", "xi", "fn", "ft", "fx", "fy", "over", "xi_base", "fn_base",
-             "ft_base")
-
     def __init__(self, st, steps: int):
         from diskpile.law import ContactLaw
         from diskpile.native.engine import Engine
@@ -102,15 +99,15 @@ class Case:
         return {k: v.copy() for k, v in self.init.items()}
 
     def numba(self, a: dict):
+        """numba's serial step loop on the arrays ``a``, called as the engine calls it."""
         from diskpile.native import loop
 
-        e, idx, prs = self.e, self.idx, self.prs
-        return loop._advance_serial(
-            a["kin"], a["acc"], e._mass, idx.pair_i, idx.pair_j, idx.row, idx.trow, idx.tcol,
-            idx.bounds, idx.rad_i, idx.rad_j, idx.eta_p, a["xi"], a["fn"], a["ft"], prs.sx,
-            prs.sy, a["fx"], a["fy"], a["over"], a["xi_base"], a["fn_base"], a["ft_base"],
-            self.ref, e._height, self.body, e._law, e.dt, self.half_skin, e._lim,
-            self.steps, 0)
+        e = self.e
+        prs = self.prs._replace(**{k: a[k] for k in ("xi", "fn", "ft", "fx", "fy", "over")})
+        return loop.advance(a["kin"], a["acc"], e._mass, self.idx, prs, a["xi_base"],
+                            a["fn_base"], a["ft_base"], self.ref, e._height, self.body,
+                            e._law, e.dt, self.half_skin, e._lim, self.steps, loop.AT_STEP,
+                            False)
 
     def c(self, lib, a: dict):
         e, idx, prs = self.e, self.idx, self.prs
