@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -169,6 +171,35 @@ def test_fold_counts_images():
     neighbors.fold(pos, image, 0.2, 0.4)
     np.testing.assert_allclose(pos, want_pos, atol=1e-15)
     np.testing.assert_array_equal(image, want_img)
+
+
+@pytest.mark.parametrize("period", [0.2, 0.16, 0.3, 0.4, 1.0 / 3.0, 4.0, 7.3e-3, 123.456])
+def test_binade_frame_makes_folds_and_separations_exact(rng, period):
+    """In the frame of :func:`binade_frame` (checked against exact rational arithmetic) a
+    fold by one period, and the separation x_j + s L - x_i of two disks either side of
+    the boundary, round nothing: the frame holds the box and its margins in one binade
+    and the period is a multiple of that binade's ulp, moved by at most half of it."""
+    from fractions import Fraction as Q
+
+    width, origin = neighbors.binade_frame(period)
+    u = math.ulp(origin)
+    assert period != 0.2 or width == 0.2        # the paper's box is not moved
+    assert abs(width - period) <= u / 2 and (Q(width) / Q(u)).denominator == 1
+    m = neighbors.MARGIN * (1 - 1e-9)
+    lo, hi = origin - m * width, origin + (1 + m) * width
+    assert math.ulp(lo) == math.ulp(hi) == u and (1 << 52) * u <= lo       # one binade
+    x = origin + rng.uniform(-m, 1 + m, 2000) * width
+    k = np.floor((x - origin) / width)
+    pos, image = np.stack([x, np.full_like(x, 0.5)], axis=1), np.zeros((len(x), 2), np.int64)
+    neighbors.fold(pos, image, width, 0.0, origin, 0.0)
+    for a, f, m in zip(x[:200], pos[:200, 0], k[:200]):
+        assert Q(f) == Q(a) - int(m) * Q(width)                          # exact fold
+        assert origin <= f < origin + width
+    np.testing.assert_array_equal(image[:, 0], k.astype(np.int64))
+    # a pair across the boundary: j near the left edge seen from i near the right one
+    xi_, xj = origin + width * rng.uniform(0.9, 1.0, 200), origin + width * rng.uniform(0, 0.1, 200)
+    for a, b in zip(xi_, xj):
+        assert Q((b + width) - a) == Q(b) + Q(width) - Q(a)
 
 
 @pytest.mark.parametrize("nchunk", [2, 3, 7])
@@ -373,9 +404,12 @@ def test_state_views_alias_the_engine_and_copies_do_not(rng):
     st = random_state(rng, 10, 6, periodic_y=False)
     eng = Engine(st, ContactLaw(), dt=3.16e-7, gravity=10.0)
     view, copy = eng.state(copy=False), eng.state()
+    np.testing.assert_array_equal(view.vel, copy.vel)
     np.testing.assert_array_equal(view.pos, copy.pos)
     eng.advance(5)
-    assert np.array_equal(view.pos, eng.state().pos) and not np.array_equal(copy.pos, view.pos)
+    assert np.array_equal(view.vel, eng.state().vel) and not np.array_equal(copy.vel, view.vel)
+    # the positions leave the engine's frame: a new array, also for a view
+    assert not np.array_equal(view.pos, eng.state().pos)
 
 
 @pytest.mark.parametrize("periodic_y", [True, False])

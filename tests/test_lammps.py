@@ -175,6 +175,17 @@ def test_deck_layers_follow_the_numbering(small_cfg, tmp_path):
         assert np.array_equal(y0[order], y1)
 
 
+def test_deck_refuses_exact_folds(small_cfg, tmp_path):
+    """integration.folds = "exact" is the native engine's: the deck refuses it in one line
+    naming the key, before writing anything."""
+    from diskpile.lammps.deck import DeckError
+
+    cfg = config.override(small_cfg, {"integration.folds": "exact"})
+    with pytest.raises(DeckError, match="integration.folds") as err:
+        Deck(cfg, tmp_path / "deck", ("deposit",)).write()
+    assert "\n" not in str(err.value) and not (tmp_path / "deck").exists()
+
+
 def _caught_in_relax_after(tmp_path, out):
     """(the small pile's config with a longer hold, so that a run is caught in
     relax_after; a LAMMPS run of it into ``out`` in a child process, once its first

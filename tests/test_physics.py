@@ -283,6 +283,38 @@ def test_skin_does_not_change_the_trajectory(rng):
         np.testing.assert_allclose(out[0].omega, other.omega, rtol=1e-9, atol=1e-9)
 
 
+def test_exact_folds_make_the_trajectory_the_same_bits_for_any_skin():
+    """With ``folds="exact"`` the skin and the rebuilds it brings change no bit: a pile
+    drifting across the periodic boundary (disks fold at rebuilds) stepped with four
+    skins, fixed and sized, on 1 and 2 threads, ends on the same bits. With the default
+    "rounded" folds the same runs end apart (the test sees folds that matter)."""
+    def final(folds, skin, skin_min, threads):
+        rng = np.random.default_rng(3)
+        box, pos, radius = jittered_packing(rng, 12, 3, box_height=False, spacing=1.0,
+                                            jitter=0.01, lift=-2e-5)
+        st = disks(box, pos, radius, AREAL, vel=rng.normal(0, 0.02, pos.shape) + [1.0, 0.0],
+                   omega=rng.normal(0, 5, len(radius)))
+        eng = Engine(st, ContactLaw(), dt=DT, gravity=G, skin=skin, skin_min=skin_min,
+                     threads=threads, folds=folds)
+        for k in (3000, 1, 6999, 10000):
+            eng.advance(k)
+        return eng.state()
+
+    runs = ((None, None, 1), (2e-3, 2e-3, 1), (4e-4, 1e-5, 2), (4e-3, 1e-4, 1))
+    fields = ("pos", "image", "vel", "omega", "theta", "force", "torque")
+    exact = [final("exact", *r) for r in runs]
+    assert exact[0].image[:, 0].max() >= 1          # disks crossed the boundary
+    assert len({len(s.neighbors.pairs) for s in exact}) > 1      # the lists differ
+    for other in exact[1:]:
+        for f in fields:
+            assert np.array_equal(getattr(exact[0], f), getattr(other, f)), f
+        assert np.array_equal(exact[0].neighbors.xi_base, other.neighbors.xi_base)
+    rounded = [final("rounded", *r) for r in runs]
+    assert any(not np.array_equal(rounded[0].pos, s.pos) for s in rounded[1:])
+    with pytest.raises(ValueError, match="folds must be"):
+        Engine(exact[0], ContactLaw(), dt=DT, folds="exactly")
+
+
 def test_skin_is_sized_to_the_fastest_disk(rng):
     box, pos, radius = jittered_packing(rng, 10, 3, box_height=False, spacing=0.999,
                                         jitter=0.0, lift=0.0)

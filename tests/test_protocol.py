@@ -135,6 +135,30 @@ def test_numbering_by_x_labels_the_same_released_layers(small_cfg, tmp_path):
         assert np.array_equal(rel.mass[sl][order], byx.mass[sl])
 
 
+def test_exact_folds_make_the_skins_a_speed_setting(small_cfg, tmp_path):
+    """integration.folds = "exact": the deposition at the default skins and at skins twice
+    and a fifth as large (other lists, other rebuilds) ends on the same bits; with the
+    default "rounded" folds the wider skins give another pile (seed 5: a fold across the
+    boundary rounds there)."""
+    piles = {}
+    for folds in ("exact", "rounded"):
+        for skins in ((0.1, 0.01), (0.2, 0.002)):
+            cfg = config.override(dataclasses.replace(small_cfg, seed=5),
+                                  {"integration.folds": folds,
+                                   "integration.skin_dmax": skins[0],
+                                   "integration.skin_min_dmax": skins[1]})
+            run = Experiment(cfg, tmp_path / f"{folds}{skins[0]}", stages=("deposit",),
+                             quiet=True).run()
+            piles[folds, skins] = run.stages["deposited"].state
+    a, b = piles["exact", (0.1, 0.01)], piles["exact", (0.2, 0.002)]
+    assert np.any(a.image != 0)                     # disks crossed the periodic boundary
+    assert a.step == b.step
+    for f in ("pos", "image", "vel", "omega", "theta", "force", "torque"):
+        assert np.array_equal(getattr(a, f), getattr(b, f)), f
+    assert not np.array_equal(piles["rounded", (0.1, 0.01)].pos,
+                              piles["rounded", (0.2, 0.002)].pos)
+
+
 def test_same_seed_identical_files_different_seed_differs(reference, small_cfg, tmp_path):
     again = Experiment(small_cfg, tmp_path / "a", quiet=True).run()
     a, b = datasets(reference.path), datasets(again.path)

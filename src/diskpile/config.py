@@ -329,8 +329,17 @@ class IntegrationConfig(Section):
             the engine sizes the skin at each neighbour-list build to the fastest disk (about
             ``diskpile.native.neighbors.REBUILD_STEPS`` steps between builds), so a pile at rest
             lists few more pairs than it has contacts; equal values give a fixed skin. The
-            skins change the work per step and, by rounding, the realization of the pile
-            (:class:`diskpile.native.Engine`).
+            skins change the work per step and, with ``folds = "rounded"``, by rounding,
+            the realization of the pile (:class:`diskpile.native.Engine`).
+        folds: how positions are folded across the periodic boundary at each
+            neighbour-list build: "rounded" (the default, the realizations of diskpile
+            0.8 and before), x - k * width in the box's own coordinates, a rounding that
+            makes the trajectory depend on when the list was rebuilt, i.e. on the skins;
+            or "exact", the positions held in a frame where every fold is exact
+            (:func:`diskpile.native.neighbors.binade_frame`; the width rounded to it, by
+            at most ~2e-16 of itself), so that the skins only change the speed: the
+            trajectory depends on the physics, dt and the disks' numbering alone.
+            "exact" is another realization of every pile ({"rounded", "exact"}).
         threads: number of threads of the numba engine, >= 1 (int); the same trajectory
             for any number. Small piles run faster on one: on the 2-vCPU AMD VM of
             docs/performance.md two threads pay from ~1,200 disks on.
@@ -341,6 +350,7 @@ class IntegrationConfig(Section):
     dt: float = _field(3.16e-7, POSITIVE)
     skin_dmax: float = _field(0.1, POSITIVE)
     skin_min_dmax: float = _field(0.01, POSITIVE)
+    folds: Literal["rounded", "exact"] = "rounded"
     threads: int = _field(1, AT_LEAST_ONE)
     diag_every: int = _field(1000, AT_LEAST_ONE)
 

@@ -305,7 +305,8 @@ class Experiment:
     def _engine(self, state: State) -> Engine:
         c = self.cfg
         engine = Engine(state, self.law, dt=c.integration.dt, gravity=self._gravity(),
-                        skin=c.skin, skin_min=c.skin_min, threads=c.integration.threads)
+                        skin=c.skin, skin_min=c.skin_min, threads=c.integration.threads,
+                        folds=c.integration.folds)
         if self.progress.point is not None:
             engine.set_external(self._point_forces(state.n))
         return engine

@@ -89,6 +89,9 @@ def _num(x) -> str:
 
 def _contact_args(cfg: RunConfig, mu: float) -> str:
     c = cfg.contact
+    if cfg.integration.folds != "rounded":
+        raise DeckError("integration.folds = 'exact': the LAMMPS backend folds positions in "
+                        "the box's coordinates at its own reneighbourings (only 'rounded')")
     if c.damping != "eta":
         raise DeckError("contact.damping = 'restitution': the LAMMPS backend supports only "
                         "'eta' (a constant dashpot; LAMMPS would scale eta_t per pair)")

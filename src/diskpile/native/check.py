@@ -40,12 +40,14 @@ def _touching(delta, xi, fn, ft, mu, sliding):
 
 @jit()
 def pile_sums(kin, acc, image, mass, inertia, pairs, shift, xi, fn, ft, xi_base, fn_base,
-              ft_base, width, height, law, gvec, sliding, rattler_contacts, fast_speed):
+              ft_base, width, height, origin, law, gvec, sliding, rattler_contacts,
+              fast_speed):
     """The diagnostics and rest criteria of the engine's pile, shape (len(FIELDS),).
 
     Args:
         kin, acc: the engine's disk records (N, KIN_FIELDS) and (N, ACC_FIELDS)
-            (:mod:`~diskpile.native.layout`): positions folded into the box [m], velocities
+            (:mod:`~diskpile.native.layout`): positions folded into the box [m] (in the
+            engine's frame: ``origin`` (2,) is the box's lower left corner), velocities
             [m/s], spins [rad/s], radii [m]; net forces [N] of the last step.
         image: (N, 2) int64 periods crossed; mass [kg], inertia [kg m^2]: (N,).
         pairs, shift: (P, 2) int64 listed pairs and their image shifts.
@@ -97,7 +99,7 @@ def pile_sums(kin, acc, image, mass, inertia, pairs, shift, xi, fn, ft, xi_base,
                 nbase += 1
                 a2, b2, c = _touching(db, xi_base[a], fn_base[a], ft_base[a], mu_base, sliding)
                 d2, xi2, slide = d2 + a2, xi2 + b2, slide + c
-            pot -= mass[a] * ((kin[a, X] + image[a, 0] * width) * gvec[0]
+            pot -= mass[a] * ((kin[a, X] - origin[0] + image[a, 0] * width) * gvec[0]
                               + kin[a, Y] * gvec[1])
         if fn_base[a] > 0.0:
             k[a] += 1

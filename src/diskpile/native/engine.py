@@ -30,7 +30,7 @@ from ..state import ContactForces, Neighbors, State
 from . import check, layout, loop
 from .contact import MAX_OVERLAP, overlap_limit
 from .layout import FX, FY, KI, KM, TH, TQ, VX, VY, W, X, Y
-from .neighbors import NeighborList
+from .neighbors import FRAMES, NeighborList
 
 
 class BlowUpError(DiskpileError, RuntimeError):
@@ -56,12 +56,18 @@ class Engine:
             [skin_min, skin], and a call of :meth:`advance` rebuilds a list whose skin is
             more than twice that size (a pile come to rest). Pass ``skin_min = skin`` for
             a fixed skin. The force law does not depend on the skin (pairs apart add
-            nothing, the rest keep their order), but the trajectory's rounding does: each
-            build folds the positions into the box (x - k * width), and when that happens
-            depends on the skin, so another skin gives another realization of a chaotic
-            pile (measured: the paper's pile, seed 2, dt 3.16e-6 s, deposited at
-            skin_dmax 0.1 and 0.2: disks up to 1.7 cm apart).
+            nothing, the rest keep their order); with ``folds = "rounded"`` the
+            trajectory's rounding does: each build folds the positions into the box
+            (x - k * width), and when that happens depends on the skin, so another skin
+            gives another realization of a chaotic pile (measured: the paper's pile, seed
+            2, dt 3.16e-6 s, deposited at skin_dmax 0.1 and 0.2: disks up to 1.7 cm apart).
         threads: 1 runs the serial kernel; more runs the multithreaded twin (same bits).
+        folds: "rounded" (the default) keeps the positions in the box's coordinates;
+            "exact" holds them in a frame where every fold and every pair separation is
+            exact (:func:`~diskpile.native.neighbors.binade_frame`, the periods rounded
+            to it), so the trajectory is the same bits for any skin, any rebuild
+            schedule and any number of threads. The States handed out are in the box's
+            coordinates either way.
     """
 
     _image: np.ndarray          # copies of the State's, set by name in __init__
@@ -70,17 +76,26 @@ class Engine:
 
     def __init__(self, state: State, law: ContactLaw, dt: float, gravity: float = 10.0,
                  skin: float | None = None, threads: int = 1,
-                 skin_min: float | None = None):
+                 skin_min: float | None = None, folds: str = "rounded"):
         if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f"dt must be a positive number, got {dt!r}")
         if threads < 1:
             raise ValueError(f"threads must be >= 1, got {threads!r}")
+        if folds not in FRAMES:
+            raise ValueError(f"folds must be 'rounded' or 'exact', got {folds!r}")
         self.law = law
         self._dt = float(dt)
         self.threads = int(threads)
-        self.box = state.box
-        self._width = float(state.box.width)
-        self._height = float(state.box.height or 0.0)
+        # the engine's frame: the box's own coordinates, or (exact folds) the box's corner
+        # at an origin where every fold and pair separation is exact, the periods
+        # rounded to it (neighbors.binade_frame)
+        self._frame = FRAMES[folds]
+        self._width, ox = self._frame(float(state.box.width))
+        self._height, oy = self._frame(float(state.box.height)) if state.box.height \
+            else (0.0, 0.0)
+        self._origin = np.array([ox, oy])
+        self.box = state.box if (self._width, self._height or None) == \
+            (state.box.width, state.box.height) else Box(self._width, self._height or None)
         self._law = law.as_array()
         self._time = float(state.time)
         self._step = int(state.step)
@@ -93,7 +108,9 @@ class Engine:
         self._lim = overlap_limit(self._radius)
         # the packed records the kernels run on, and named views of their columns
         self._kin = layout.pack_disks(state.pos, state.vel, state.omega, state.radius,
-                                    self._mass, self._inertia, self._dt)
+                                      self._mass, self._inertia, self._dt)
+        if folds == "exact":
+            self._kin[:, X:Y + 1] += self._origin
         self._acc = np.zeros((state.n, layout.ACC_FIELDS))
         self._theta = self._acc[:, TH]
         self._theta[:] = state.theta
@@ -111,7 +128,7 @@ class Engine:
             raise ValueError(f"skin_min must lie in (0, skin = {skin_max:g}], "
                              f"got {skin_min!r}")
         self.nlist = NeighborList(self._radius, self._mass, self._law, self._width,
-                                  self._height, skin_max, skin_min)
+                                  self._height, skin_max, skin_min, self._origin)
         if nb is None or len(nb.ref_pos) != state.n:
             self._xi_base = np.zeros(state.n)
             carry = None
@@ -125,8 +142,8 @@ class Engine:
         else:
             c = state.contacts
             assert c is not None        # a State with its list has the list's forces
-            self.nlist.restore(nb.pairs, nb.shift, nb.xi, c.fn, c.ft, nb.ref_pos, nb.skin,
-                               self._nchunk())
+            self.nlist.restore(nb.pairs, nb.shift, nb.xi, c.fn, c.ft,
+                               nb.ref_pos + self._origin, nb.skin, self._nchunk())
             self._xi_base = nb.xi_base.copy()
             self._fn_base, self._ft_base = c.fn_base.copy(), c.ft_base.copy()
 
@@ -218,9 +235,11 @@ class Engine:
         dist = np.hypot(d[:, 0], d[:, 1])
         touch = dist < self._radius[i] + self._radius[j]
         nl.prs.xi[touch] += strain * d[touch, 0] * d[touch, 1] / dist[touch]
-        self._pos[:, 0] *= f
-        self._width *= f
+        x = (self._pos[:, 0] - self._origin[0]) * f
+        self._width, self._origin[0] = self._frame(self._width * f)
+        self._pos[:, 0] = x + self._origin[0]
         nl.width = self._width
+        nl.origin[0] = self._origin[0]
         self.box = Box(self._width, self.box.height)
         self._rebuild()
         self._compute_forces()
@@ -298,15 +317,19 @@ class Engine:
     def state(self, copy: bool = True) -> State:
         """Frozen snapshot of the current state: copies, or with ``copy=False`` views of the
         engine's own arrays, valid only until the engine moves on (the protocol's checks
-        read them at once; a copy of 10^5 disks costs ~20 ms)."""
+        read them at once; a copy of 10^5 disks costs ~20 ms). The positions and the
+        list's reference positions are new arrays either way: they are taken from the
+        engine's frame into the box's coordinates (see ``folds``)."""
         box, nl = self.box, self.nlist
         c = np.copy if copy else (lambda a: a)
-        return State(box=box, pos=c(self._pos), image=c(self._image), vel=c(self._vel),
+        return State(box=box, pos=self._pos - self._origin, image=c(self._image),
+                     vel=c(self._vel),
                      theta=c(self._theta), omega=c(self._omega), radius=c(self._radius),
                      mass=c(self._mass), inertia=c(self._inertia), force=c(self._force),
                      torque=c(self._torque),
                      neighbors=Neighbors(c(nl.pairs), c(nl.shift), c(nl.prs.xi),
-                                         c(self._xi_base), c(nl.ref), self.skin),
+                                         c(self._xi_base), nl.ref - self._origin,
+                                         self.skin),
                      contacts=ContactForces(c(nl.prs.fn), c(nl.prs.ft), c(self._fn_base),
                                             c(self._ft_base)),
                      time=self._time, step=self._step)
@@ -336,7 +359,7 @@ class Engine:
         v = check.pile_sums(self._kin, self._acc, self._image, self._mass, self._inertia,
                             nl.pairs, nl.shift, nl.prs.xi, nl.prs.fn, nl.prs.ft,
                             self._xi_base, self._fn_base, self._ft_base, self._width,
-                            self._height, self._law, self._g, SLIDING,
+                            self._height, self._origin, self._law, self._g, SLIDING,
                             int(rattler_contacts), float(fast_speed))
         f = dict(zip(check.FIELDS, v.tolist()))
         d = Diagnostics(step=self._step, time=self._time, kinetic=f["kinetic"],

@@ -28,23 +28,64 @@ from ._jit import jit, variant
 REBUILD_STEPS = 500
 
 
+#: the margin, as a fraction of the period, kept on each side of the box inside the binade
+#: of its frame (:func:`binade_frame`); a disk beyond it between two folds is folded
+#: with rounding, which is allowed but makes that fold's timing matter again
+MARGIN = 0.125
+
+
+def binade_frame(period: float) -> tuple[float, float]:
+    """The engine's coordinate frame for a periodic axis of period ``period`` [m] when its
+    folds are exact (``Engine(folds="exact")``).
+
+    The box [origin, origin + period) and a margin of MARGIN x period on each side lie in
+    one binade [2^k, 2^(k+1)), where every double is a multiple of the same u = 2^(k-52),
+    and the period is made a multiple of u (rounded to the nearest: a change of at most
+    u/2, i.e. ~1e-16 of the period, none for the paper's 0.2 m). A fold x -> x - m period
+    is then exact, and so is the separation x_j + s period - x_i of every listed pair:
+    which image a disk is held in changes no rounding, so a trajectory does not depend on
+    when the neighbour list was rebuilt (its skin).
+
+    Returns:
+        (period [m], origin [m]): the period, rounded, and the frame's x (or y) of the
+        box's lower edge.
+    """
+    k = math.ceil(math.log2((1.0 + 2.0 * MARGIN) * period))
+    u = 2.0 ** (k - 52)
+    period = round(period / u) * u
+    top = 2.0 ** k
+    return period, top + 0.5 * (top - period)
+
+
+def box_frame(period: float) -> tuple[float, float]:
+    """The box's own coordinates for a periodic axis (``Engine(folds="rounded")``): the
+    period [m] as it is and the origin 0 [m]; a fold up across 0 rounds."""
+    return period, 0.0
+
+
+#: the engine's frame of a periodic axis for each ``folds`` mode
+FRAMES = {"rounded": box_frame, "exact": binade_frame}
+
+
 @jit()
-def fold(pos, image, width, height):
-    """Fold positions into the box in place, counting the periods into ``image``.
+def fold(pos, image, width, height, ox=0.0, oy=0.0):
+    """Fold positions into the box [ox, ox + width) x [oy, oy + height) in place, counting
+    the periods into ``image``; exact in a :func:`binade_frame`.
 
     Args:
-        pos: (N, 2) positions [m], modified in place.
+        pos: (N, 2) positions [m] in the engine's frame, modified in place.
         image: (N, 2) int64 image counts, modified in place.
         width: x period [m].
         height: y period [m], or 0 for a non-periodic y.
+        ox, oy: the frame's origin [m] (default 0; oy unused for a non-periodic y).
     """
     for i in range(pos.shape[0]):
-        k = np.floor(pos[i, 0] / width)
+        k = np.floor((pos[i, 0] - ox) / width)
         if k != 0.0:
             pos[i, 0] -= k * width
             image[i, 0] += np.int64(k)
         if height > 0.0:
-            k = np.floor(pos[i, 1] / height)
+            k = np.floor((pos[i, 1] - oy) / height)
             if k != 0.0:
                 pos[i, 1] -= k * height
                 image[i, 1] += np.int64(k)
@@ -75,7 +116,7 @@ def _wrap_cell(g, n):
 
 
 @jit()
-def _bin(pos, radius, width, height, skin):
+def _bin(pos, radius, width, height, skin, ox, oy):
     """The disks binned into cells of side >= 2 r_max + skin, in cell order, the cells row
     by row (cell (gx, gy) is number gy nx + gx): (nx, ny, head (nx ny + 1) the first of
     each cell's disks, order (N,) their disk numbers, px, py, pr (N,) their positions and
@@ -87,7 +128,7 @@ def _bin(pos, radius, width, height, skin):
     cell = 2.0 * rmax + skin
     nx = int(np.floor(width / cell))
     if height > 0.0:
-        ymin = 0.0
+        ymin = oy
         ny = int(np.floor(height / cell))
     else:
         ymin = pos[:, 1].min()
@@ -97,7 +138,7 @@ def _bin(pos, radius, width, height, skin):
     cid = np.empty(n, np.int64)
     head = np.zeros(nx * ny + 1, np.int64)
     for i in range(n):
-        a = max(min(int(pos[i, 0] / cw), nx - 1), 0)
+        a = max(min(int((pos[i, 0] - ox) / cw), nx - 1), 0)
         b = max(min(int((pos[i, 1] - ymin) / ch), ny - 1), 0)
         cid[i] = b * nx + a
         head[cid[i] + 1] += 1
@@ -199,10 +240,11 @@ _sort_pairs_serial = jit()(variant(_sort_pairs, "_sort_pairs_serial"))
 _sort_pairs_par = jit(parallel=True)(variant(_sort_pairs, "_sort_pairs_par"))
 
 
-def _build_cells(pos, radius, width, height, skin, nchunk):
+def _build_cells(pos, radius, width, height, skin, nchunk, origin):
     """Cell-list pair search on ``nchunk`` threads: (pairs, shift) sorted by (i, j), the
     same for any ``nchunk``."""
-    nx, ny, head, order, px, py, pr = _bin(pos, radius, width, height, skin)
+    nx, ny, head, order, px, py, pr = _bin(pos, radius, width, height, skin, origin[0],
+                                           origin[1])
     n = len(radius)
     # ranges of whole cells holding about n / nchunk disks each
     bounds = np.searchsorted(head, np.arange(nchunk + 1) * n // nchunk)
@@ -247,11 +289,12 @@ def _build_all_pairs(pos, radius, width, height, skin, capacity):
 
 
 def build(pos: np.ndarray, radius: np.ndarray, width: float, height: float, skin: float,
-          nchunk: int = 1):
+          nchunk: int = 1, origin=(0.0, 0.0)):
     """Build the Verlet list of folded positions.
 
     Args:
-        pos: (N, 2) positions folded into the box [m].
+        pos: (N, 2) positions folded into the box [m], whose lower left corner is at
+            ``origin`` (x, y) [m] (y unused for a non-periodic y).
         radius: (N,) radii [m].
         width: x period [m]; must exceed 2 (2 r_max + skin).
         height: y period [m], or 0 for a non-periodic y (base at y = 0).
@@ -268,7 +311,8 @@ def build(pos: np.ndarray, radius: np.ndarray, width: float, height: float, skin
             raise ValueError(f"box {name} {period:.6g} m must exceed twice the neighbour "
                              f"cut-off 2*(2*r_max + skin) = {2 * cut:.6g} m")
     if not (width < 3.0 * cut or (height > 0.0 and height < 3.0 * cut)):
-        return _build_cells(pos, radius, float(width), float(height), float(skin), nchunk)
+        return _build_cells(pos, radius, float(width), float(height), float(skin), nchunk,
+                            (float(origin[0]), float(origin[1])))
     capacity = 8 * len(radius) + 16
     while True:
         count, pairs, shift = _build_all_pairs(pos, radius, float(width), float(height),
@@ -323,6 +367,8 @@ class NeighborList:
         width, height: the periods [m] (height 0: a base at y = 0).
         skin_max, skin_min: the largest and smallest skin [m]; each build sizes the skin
             to the fastest disk, ``2 * REBUILD_STEPS * v_max * dt`` within them.
+        origin: (2,) the lower left corner of the box in the engine's frame [m]
+            (:func:`binade_frame`; y 0 for a non-periodic y).
 
     Attributes:
         pairs, shift: (P, 2) int64, the listed pairs (i < j, sorted) and their images.
@@ -339,8 +385,9 @@ class NeighborList:
     idx: layout.PairIndex
 
     def __init__(self, radius, mass, law, width: float, height: float, skin_max: float,
-                 skin_min: float):
+                 skin_min: float, origin=(0.0, 0.0)):
         self.radius, self.mass, self.law = radius, mass, law
+        self.origin = np.array(origin, dtype=np.float64)
         self.width, self.height = float(width), float(height)
         self.skin_max, self.skin_min = float(skin_max), float(skin_min)
         self.pairs = self.shift = self.ref = self.prs = self.idx = None  # type: ignore[assignment]
@@ -369,8 +416,9 @@ class NeighborList:
         (or of ``carry`` = (pairs, springs), an older list's) (``skin`` [m]: default
         :meth:`sized_skin`)."""
         self.skin = self.sized_skin(vel, dt) if skin is None else skin
-        fold(pos, image, self.width, self.height)
-        pairs, shift = build(pos, self.radius, self.width, self.height, self.skin, nchunk)
+        fold(pos, image, self.width, self.height, self.origin[0], self.origin[1])
+        pairs, shift = build(pos, self.radius, self.width, self.height, self.skin, nchunk,
+                             self.origin)
         if carry is None and self.pairs is not None:
             carry = self.pairs, self.prs.xi
         xi = np.zeros(len(pairs)) if carry is None else \
