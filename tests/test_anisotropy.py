@@ -26,14 +26,18 @@ def before(reference):
     return Frame.from_state(st.state, float(st.attrs["gravity"]))
 
 
-def test_engine_lateral_strain_is_the_frozen_networks_affine_stretch(reference, small_cfg):
+@pytest.mark.parametrize("folds", ["rounded", "exact"])
+def test_engine_lateral_strain_is_the_frozen_networks_affine_stretch(reference, small_cfg,
+                                                                      folds):
     """The engine's jump (springs included) and the frozen network's prescribed part of
     Delta agree contact by contact: the overlap changes by -d0n (to second order in the
-    strain) and the tangential spring by -d0t (ft = -kt xi, dft = kt Delta.t)."""
+    strain) and the tangential spring by -d0t (ft = -kt xi, dft = kt Delta.t); with either
+    frame of the positions (exact folds: the stretched period rounded to its frame)."""
     state = reference.stages["before"].state
     law = small_cfg.contact_law()
     e = -2e-4
-    eng = Engine(state, law, dt=small_cfg.integration.dt, gravity=small_cfg.gravity.g)
+    eng = Engine(state, law, dt=small_cfg.integration.dt, gravity=small_cfg.gravity.g,
+                 folds=folds)
     eng.strain_width(e)
     after = eng.state()
     assert after.box.width == pytest.approx(state.box.width * (1 + e), rel=1e-15)

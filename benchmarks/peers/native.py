@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 
-from common import DT, G, Result
+from common import DT, G, Result, config_for
 
 from diskpile.diagnostics import diagnostics
 from diskpile.native import Engine
@@ -17,9 +17,11 @@ def prepare(st, folder):
 
 
 def run(st, cores: int, warmup: int, steps: int) -> Result:
-    """One timed run of ``steps`` steps of ``Engine.step`` on ``cores`` threads."""
-    law = ContactLaw()
-    eng = Engine(st, law, dt=DT, gravity=G, threads=cores)
+    """One timed run of ``steps`` steps of ``Engine.step`` on ``cores`` threads, the skins
+    those of the configuration the peers take theirs from (:func:`common.config_for`)."""
+    law, cfg = ContactLaw(), config_for(st)
+    eng = Engine(st, law, dt=DT, gravity=G, threads=cores, skin=cfg.skin,
+                 skin_min=cfg.skin_min)
     eng.advance(warmup)
     s = eng.state()
     d = diagnostics(s, law, G)
