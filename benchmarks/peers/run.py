@@ -58,7 +58,7 @@ import lmp_peer
 import native
 import numpy as np
 import yade_peer
-from common import DT, PeerError
+from common import DT, PeerError, config_for
 from engine import emit, machine, pile, pile_facts
 
 from diskpile import config
@@ -203,9 +203,9 @@ def header(title: str, command: str, loads) -> list[str]:
             f"{loads[1]} at the end")]
 
 
-def neighbour_settings() -> str:
-    """The table's line on the neighbour lists: one skin for every engine."""
-    cfg = config.RunConfig()
+def neighbour_settings(cfg: config.RunConfig) -> str:
+    """The table's line on the neighbour lists: one skin for every engine, that of ``cfg``
+    (:func:`common.config_for` of a pile: where every engine takes its skin from)."""
     return (f"- neighbour lists: every engine at a Verlet skin of {1e3 * cfg.skin_min:.2g} mm "
             f"({cfg.integration.skin_min_dmax:g} D_max, the skin diskpile sizes for a pile at "
             "rest; LAMMPS is faster with it than with 0.1 D_max); LAMMPS `neigh_modify delay 0 "
@@ -234,7 +234,7 @@ def static(args, command: str) -> str:
              "(its steps calibrated by a first, uncounted run); warm-up "
              + ", ".join(f"{warmup_of[n]:,}" for n in args.sizes) + " steps; cores = "
              "diskpile threads, LAMMPS MPI ranks, YADE OpenMP threads",
-             neighbour_settings(),
+             neighbour_settings(config_for(pile(args.sizes[0], log))),
              ("- at rest: after the warm-up, the vertical base reaction / total weight - 1 "
              f"(limit {REST_BASE:g}) and the touching contacts, base included (limit "
              f"{REST_CONTACTS:.0%} of diskpile's pile), first repetition"), "",
