@@ -59,13 +59,12 @@ int64_t advance(double *restrict kin, double *restrict acc, const double *restri
         double *restrict fx, double *restrict fy, int8_t *restrict over,
         double *restrict xi_base, double *restrict fn_base, double *restrict ft_base,
         const double *restrict ref_pos, double height, const double *restrict body,
-        const double *restrict law, double dt, double half_skin, double lim,
+        const double *restrict law, double dt, const double *restrict half_skin, double lim,
         int64_t nsteps, int64_t phase, int64_t *restrict out) {
     const double kn = law[0], kt = law[1], eta_c = law[2], eta_t = law[3], mu = law[4],
         mu_b = law[5], coef = law[7];
     const int kick = dt > 0.0;
     const int per_pair = coef > 0.0;
-    const double h2 = half_skin * half_skin;
     const int has_base = height == 0.0;
     int64_t done = 0;
     out[1] = -1;
@@ -79,7 +78,8 @@ int64_t advance(double *restrict kin, double *restrict acc, const double *restri
             k[VX] = vx; k[VY] = vy; k[W] = w;
             c[TH] = fma(dt, w, c[TH]);
             c[FX] = body[2 * i]; c[FY] = body[2 * i + 1]; c[TQ] = 0.0;
-            moved |= drift(&k[X], &k[Y], vx, vy, ref_pos[2 * i], ref_pos[2 * i + 1], dt, h2);
+            moved |= drift(&k[X], &k[Y], vx, vy, ref_pos[2 * i], ref_pos[2 * i + 1], dt,
+                           half_skin[i] * half_skin[i]);
         }
         if (moved) { out[0] = done; out[2] = 1; return 1; }
     }
@@ -157,7 +157,8 @@ int64_t advance(double *restrict kin, double *restrict acc, const double *restri
                 acc[AF * i + TQ] = 0.0;
                 kin[KF * i + VX] = vxi; kin[KF * i + VY] = vyi; kin[KF * i + W] = wi;
                 double x = kin[KF * i + X], y = kin[KF * i + Y];
-                moved |= drift(&x, &y, vxi, vyi, ref_pos[2 * i], ref_pos[2 * i + 1], dt, h2);
+                moved |= drift(&x, &y, vxi, vyi, ref_pos[2 * i], ref_pos[2 * i + 1], dt,
+                               half_skin[i] * half_skin[i]);
                 kin[KF * i + X] = x; kin[KF * i + Y] = y;
             }
         } else if (kick) {  /* the call's last step, or a flagged one: the closing kick */

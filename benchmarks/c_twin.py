@@ -93,7 +93,7 @@ class Case:
         self.init = {k: v.copy() for k, v in self.init.items()}
         self.ref = np.ascontiguousarray(nl.ref).reshape(-1)        # flat, as loop.advance
         self.body = np.ascontiguousarray(e._body).reshape(-1)      # passes them
-        self.half_skin, self.pairs = 0.5 * e.skin, len(self.idx.pair_i)
+        self.half_skin, self.pairs = nl.half.copy(), len(self.idx.pair_i)
 
     def fresh(self) -> dict:
         return {k: v.copy() for k, v in self.init.items()}
@@ -123,7 +123,7 @@ class Case:
             p(a["xi"]), p(a["fn"]), p(a["ft"]), p(prs.sx), p(prs.sy), p(a["fx"]),
             p(a["fy"]), p(a["over"]), p(a["xi_base"]), p(a["fn_base"]), p(a["ft_base"]),
             p(self.ref), ctypes.c_double(e._height), p(self.body), p(e._law),
-            ctypes.c_double(e.dt), ctypes.c_double(self.half_skin), ctypes.c_double(e._lim),
+            ctypes.c_double(e.dt), p(self.half_skin), ctypes.c_double(e._lim),
             ctypes.c_int64(self.steps), ctypes.c_int64(0), p(out))
         return int(out[0]), int(status), int(out[1]), int(out[2])
 

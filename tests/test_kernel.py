@@ -42,8 +42,8 @@ def compute_forces(pos, vel, omega, radius, mass, inertia, force, torque, pairs,
     # views of one buffer must not reach them)
     base = [np.array(b, dtype=np.float64) for b in (xi_base, fn_base, ft_base)]
     done, status, disk, _ = loop.advance(kin, acc, mass, idx, prs, *base, pos, height, body,
-                                         law, dt, 0.0, overlap_limit(radius), 0, loop.PENDING,
-                                         nchunk > 1)
+                                         law, dt, np.zeros(n), overlap_limit(radius), 0,
+                                         loop.PENDING, nchunk > 1)
     xi_base[:], fn_base[:], ft_base[:] = base
     xi[:], fn[:], ft[:] = prs.xi, prs.fn, prs.ft
     vel[:] = kin[:, layout.VX:layout.VY + 1]

@@ -339,6 +339,37 @@ def test_skin_is_sized_to_the_fastest_disk(rng):
         Engine(fast, ContactLaw(), dt=DT, skin=1e-3, skin_min=2e-3)
 
 
+def test_exact_folds_size_each_disks_skin_to_its_own_speed(rng):
+    """With exact folds each disk's skin follows its own speed: the fast disk's is
+    2 REBUILD_STEPS v dt, the resting ones' skin_min, and the list holds exactly the pairs
+    closer than r_i + r_j + (s_i + s_j) / 2 (against every pair by minimum image); the
+    rounded default keeps one skin, the fastest disk's, for all."""
+    from diskpile.native.neighbors import REBUILD_STEPS
+
+    box, pos, radius = jittered_packing(rng, 10, 3, box_height=False, spacing=1.01,
+                                        jitter=0.01, lift=0.0)
+    pos[:, 1] = np.maximum(pos[:, 1], radius)
+    v = np.zeros_like(pos)
+    v[3] = [0.1, 0.0]
+    st = disks(box, pos, radius, AREAL, vel=v)
+    eng = Engine(st, ContactLaw(), dt=DT, gravity=G, skin=1e-3, skin_min=1e-5,
+                 folds="exact")
+    skins = 2 * eng.nlist.half
+    want = np.full(st.n, 1e-5)
+    want[3] = 2 * REBUILD_STEPS * 0.1 * DT
+    np.testing.assert_allclose(skins, want, rtol=1e-12)
+    assert eng.skin == pytest.approx(want[3])
+    s = eng.state()
+    i, j = np.triu_indices(st.n, 1)
+    d = s.pos[j] - s.pos[i]
+    d[:, 0] -= box.width * np.round(d[:, 0] / box.width)
+    near = np.hypot(d[:, 0], d[:, 1]) < radius[i] + radius[j] + 0.5 * (skins[i] + skins[j])
+    assert {tuple(p) for p in s.neighbors.pairs.tolist()} == set(zip(i[near].tolist(),
+                                                                   j[near].tolist()))
+    rounded = Engine(st, ContactLaw(), dt=DT, gravity=G, skin=1e-3, skin_min=1e-5)
+    np.testing.assert_array_equal(2 * rounded.nlist.half, np.full(st.n, want[3]))
+
+
 def test_one_and_two_threads_are_bit_identical(rng):
     box, pos, radius = jittered_packing(rng, 20, 6, box_height=False, spacing=1.02,
                                         jitter=0.02, lift=0.001)

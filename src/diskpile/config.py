@@ -338,8 +338,10 @@ class IntegrationConfig(Section):
             or "exact", the positions held in a frame where every fold is exact
             (:func:`diskpile.native.neighbors.binade_frame`; the width rounded to it, by
             at most ~2e-16 of itself), so that the skins only change the speed: the
-            trajectory depends on the physics, dt and the disks' numbering alone.
-            "exact" is another realization of every pile ({"rounded", "exact"}).
+            trajectory depends on the physics, dt and the disks' numbering alone; each
+            disk's skin is then sized to its own speed (resting disks list few pairs
+            beside falling ones: a deposition ~9 % faster). "exact" is another
+            realization of every pile ({"rounded", "exact"}).
         threads: number of threads of the numba engine, >= 1 (int); the same trajectory
             for any number. Small piles run faster on one: on the 2-vCPU AMD VM of
             docs/performance.md two threads pay from ~1,200 disks on.

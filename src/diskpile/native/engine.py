@@ -66,7 +66,9 @@ class Engine:
             "exact" holds them in a frame where every fold and every pair separation is
             exact (:func:`~diskpile.native.neighbors.binade_frame`, the periods rounded
             to it), so the trajectory is the same bits for any skin, any rebuild
-            schedule and any number of threads. The States handed out are in the box's
+            schedule and any number of threads; each disk's skin is then sized to its
+            own speed (``NeighborList(per_disk=True)``), and a State's list is listed
+            anew (a State keeps one skin). The States handed out are in the box's
             coordinates either way.
     """
 
@@ -128,7 +130,8 @@ class Engine:
             raise ValueError(f"skin_min must lie in (0, skin = {skin_max:g}], "
                              f"got {skin_min!r}")
         self.nlist = NeighborList(self._radius, self._mass, self._law, self._width,
-                                  self._height, skin_max, skin_min, self._origin)
+                                  self._height, skin_max, skin_min, self._origin,
+                                  per_disk=folds == "exact")
         if nb is None or len(nb.ref_pos) != state.n:
             self._xi_base = np.zeros(state.n)
             carry = None
@@ -142,10 +145,15 @@ class Engine:
         else:
             c = state.contacts
             assert c is not None        # a State with its list has the list's forces
-            self.nlist.restore(nb.pairs, nb.shift, nb.xi, c.fn, c.ft,
-                               nb.ref_pos + self._origin, nb.skin, self._nchunk())
             self._xi_base = nb.xi_base.copy()
             self._fn_base, self._ft_base = c.fn_base.copy(), c.ft_base.copy()
+            if self.nlist.per_disk:
+                # a State keeps one skin, not each disk's: list anew, the springs and
+                # forces carried (with exact folds when a list is built changes no bit)
+                self._rebuild(carry=(nb.pairs, nb.xi, c.fn, c.ft))
+            else:
+                self.nlist.restore(nb.pairs, nb.shift, nb.xi, c.fn, c.ft,
+                                   nb.ref_pos + self._origin, nb.skin, self._nchunk())
 
     # -- neighbour list -----------------------------------------------------------------
     @property
@@ -180,7 +188,7 @@ class Engine:
         nl = self.nlist
         return loop.advance(self._kin, self._acc, self._mass, nl.idx, nl.prs,
                               self._xi_base, self._fn_base, self._ft_base, nl.ref,
-                              self._height, self._body, self._law, dt, 0.5 * self.skin,
+                              self._height, self._body, self._law, dt, nl.half,
                               self._lim, nsteps, phase, self._nchunk() > 1)
 
     def _compute_forces(self):
@@ -256,7 +264,8 @@ class Engine:
             numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
         sized = self.nlist.sized_skin(self._vel, self.dt)
         if left > 0 and self._phase == loop.AT_STEP and self.skin > 2.0 * sized:
-            self._rebuild(sized)        # slowed down: a thinner skin lists fewer pairs
+            # slowed down: a thinner skin lists fewer pairs (each disk's own with exact folds)
+            self._rebuild(None if self.nlist.per_disk else sized)
         while left > 0 or self._phase == loop.PENDING:
             done, status, disk, self._phase = self._advance(left, self._phase, self.dt)
             left -= done

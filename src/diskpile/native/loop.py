@@ -132,7 +132,6 @@ def _advance(kin, acc, mass, pair_i, pair_j, row, trow, tcol, bounds, rad_i, rad
     # eta_p holds then) is used instead (LLVM's vector loop then reads eta_p with a
     # masked load, vmaskmovpd, its mask off): measured 2 % of a step faster
     per_pair = coef > 0.0
-    h2 = half_skin * half_skin
     has_base = height == 0.0
     flag = np.zeros(nchunk, np.int64)
     done = 0
@@ -154,7 +153,8 @@ def _advance(kin, acc, mass, pair_i, pair_j, row, trow, tcol, bounds, rad_i, rad
                 acc[c + FY] = body[2 * i + 1]
                 acc[c + TQ] = 0.0
                 kin[a + X], kin[a + Y], far = drift(kin[a + X], kin[a + Y], vx, vy,
-                                                ref_pos[2 * i], ref_pos[2 * i + 1], dt, h2)
+                                                ref_pos[2 * i], ref_pos[2 * i + 1], dt,
+                                                half_skin[i] * half_skin[i])
                 moved |= far
             flag[t] = moved
         for t in range(nchunk):
@@ -259,7 +259,8 @@ def _advance(kin, acc, mass, pair_i, pair_j, row, trow, tcol, bounds, rad_i, rad
                     kin[a + VY] = vyi
                     kin[a + W] = wi
                     kin[a + X], kin[a + Y], far = drift(kin[a + X], kin[a + Y], vxi, vyi,
-                                                        ref_pos[b], ref_pos[b + 1], dt, h2)
+                                                        ref_pos[b], ref_pos[b + 1], dt,
+                                                        half_skin[i] * half_skin[i])
                     moved |= far
             elif kick:         # the call's last step, or a flagged one: the closing kick
                 for i in range(lo, hi):
@@ -306,7 +307,9 @@ def advance(kin, acc, mass, idx, prs, xi_base, fn_base, ft_base, ref_pos, height
         idx: the :class:`~diskpile.native.layout.PairIndex` of the neighbour list; prs: its
             :class:`~diskpile.native.layout.PairState`, springs and forces updated in place.
         xi_base, fn_base, ft_base: (N,) base springs [m] and forces [N].
-        ref_pos: (N, 2) positions at the last build; half_skin: skin/2 [m].
+        ref_pos: (N, 2) positions at the last build; half_skin: (N,) each disk's skin/2
+            [m] (the list's ``half``): a disk farther than that from ref_pos asks for a
+            rebuild.
         lim: a pair overlap above this [m] is flagged
             (:func:`~diskpile.native.contact.overlap_limit`).
         height (0: base at y = 0) [m], law (8,), dt [s]: as named.

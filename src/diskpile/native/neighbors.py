@@ -116,16 +116,16 @@ def _wrap_cell(g, n):
 
 
 @jit()
-def _bin(pos, radius, width, height, skin, ox, oy):
-    """The disks binned into cells of side >= 2 r_max + skin, in cell order, the cells row
-    by row (cell (gx, gy) is number gy nx + gx): (nx, ny, head (nx ny + 1) the first of
-    each cell's disks, order (N,) their disk numbers, px, py, pr (N,) their positions and
-    radii). Read in disk order, a neighbour's position was a cache miss (3x slower at
-    30,000 disks); copied, the search reads the disks cell by cell from contiguous
-    memory."""
+def _bin(pos, radius, width, height, skins, ox, oy):
+    """The disks binned into cells of side >= 2 r_max + max(skins) (``skins`` (N,) each
+    disk's skin [m]), in cell order, the cells row by row (cell (gx, gy) is number
+    gy nx + gx): (nx, ny, head (nx ny + 1) the first of each cell's disks, order (N,) their
+    disk numbers, px, py, pr, ps (N,) their positions, radii and skins). Read in disk
+    order, a neighbour's position was a cache miss (3x slower at 30,000 disks); copied,
+    the search reads the disks cell by cell from contiguous memory."""
     n = pos.shape[0]
     rmax = radius.max()
-    cell = 2.0 * rmax + skin
+    cell = 2.0 * rmax + skins.max()
     nx = int(np.floor(width / cell))
     if height > 0.0:
         ymin = oy
@@ -148,6 +148,7 @@ def _bin(pos, radius, width, height, skin, ox, oy):
     px = np.empty(n)
     py = np.empty(n)
     pr = np.empty(n)
+    ps = np.empty(n)
     fill = head[:-1].copy()
     for i in range(n):
         q = fill[cid[i]]
@@ -155,12 +156,14 @@ def _bin(pos, radius, width, height, skin, ox, oy):
         px[q] = pos[i, 0]
         py[q] = pos[i, 1]
         pr[q] = radius[i]
+        ps[q] = skins[i]
         fill[cid[i]] += 1
-    return nx, ny, head, order, px, py, pr
+    return nx, ny, head, order, px, py, pr, ps
 
 
-def _search(nx, ny, head, order, px, py, pr, width, height, skin, capacity, bounds):
-    """The pairs of the binned disks, each once from its lower disk, searched cell by cell
+def _search(nx, ny, head, order, px, py, pr, ps, width, height, capacity, bounds):
+    """The pairs of the binned disks closer than r_i + r_j + (s_i + s_j) / 2 (``ps`` the
+    binned skins), each once from its lower disk, searched cell by cell
     in ``len(bounds) - 1`` ranges of cells (one per thread; range t is cells bounds[t] ...
     bounds[t + 1] - 1): per range t, its pairs' (i, j, x shift, y shift) in rows
     t * capacity ... of ``found`` (nchunk capacity, 4) and their number in ``count[t]``
@@ -178,7 +181,7 @@ def _search(nx, ny, head, order, px, py, pr, width, height, skin, capacity, boun
             gy0, gx0 = c0 // nx, c0 % nx
             for q in range(head[c0], head[c0 + 1]):
                 i = order[q]
-                xi, yi, ri = px[q], py[q], pr[q]
+                xi, yi, ri, si = px[q], py[q], pr[q], ps[q]
                 for dyc in range(-1, 2):
                     gy, sy = _wrap_cell(gy0 + dyc, ny)
                     if height <= 0.0 and sy != 0:       # y not periodic: no image cells
@@ -192,7 +195,7 @@ def _search(nx, ny, head, order, px, py, pr, width, height, skin, capacity, boun
                                 continue
                             dx = px[q2] + sx * width - xi
                             dy = py[q2] + sy * height - yi
-                            cut = ri + pr[q2] + skin
+                            cut = ri + pr[q2] + 0.5 * (si + ps[q2])
                             if dx * dx + dy * dy < cut * cut:
                                 if k < capacity:
                                     found[base + k, 0] = i
@@ -243,8 +246,8 @@ _sort_pairs_par = jit(parallel=True)(variant(_sort_pairs, "_sort_pairs_par"))
 def _build_cells(pos, radius, width, height, skin, nchunk, origin):
     """Cell-list pair search on ``nchunk`` threads: (pairs, shift) sorted by (i, j), the
     same for any ``nchunk``."""
-    nx, ny, head, order, px, py, pr = _bin(pos, radius, width, height, skin, origin[0],
-                                           origin[1])
+    nx, ny, head, order, px, py, pr, ps = _bin(pos, radius, width, height, skin,
+                                               origin[0], origin[1])
     n = len(radius)
     # ranges of whole cells holding about n / nchunk disks each
     bounds = np.searchsorted(head, np.arange(nchunk + 1) * n // nchunk)
@@ -253,7 +256,7 @@ def _build_cells(pos, radius, width, height, skin, nchunk, origin):
         (_search_serial, _sort_pairs_serial)
     capacity = (8 * n) // nchunk + 16
     while True:
-        found, count = search(nx, ny, head, order, px, py, pr, width, height, skin,
+        found, count = search(nx, ny, head, order, px, py, pr, ps, width, height,
                               capacity, bounds)
         if count.max() <= capacity:
             return sort(found, count, capacity, n, nchunk)
@@ -288,7 +291,7 @@ def _build_all_pairs(pos, radius, width, height, skin, capacity):
     return count, pairs, shift
 
 
-def build(pos: np.ndarray, radius: np.ndarray, width: float, height: float, skin: float,
+def build(pos: np.ndarray, radius: np.ndarray, width: float, height: float, skin,
           nchunk: int = 1, origin=(0.0, 0.0)):
     """Build the Verlet list of folded positions.
 
@@ -298,20 +301,25 @@ def build(pos: np.ndarray, radius: np.ndarray, width: float, height: float, skin
         radius: (N,) radii [m].
         width: x period [m]; must exceed 2 (2 r_max + skin).
         height: y period [m], or 0 for a non-periodic y (base at y = 0).
-        skin: Verlet skin [m], >= 0.
+        skin: Verlet skin [m], >= 0: one for every disk, or (N,) each disk's, a pair
+            listed within r_i + r_j + (s_i + s_j) / 2 (the small-box search lists within
+            the largest skin).
         nchunk: threads for the cell search and the row sorts (the list is the same for
             any number).
 
     Returns:
         (pairs (P, 2) int64 with i < j sorted by (i, j), shift (P, 2) int64).
     """
+    skins = np.full(len(radius), float(skin)) if np.ndim(skin) == 0 else \
+        np.asarray(skin, dtype=np.float64)
+    skin = float(skins.max())
     cut = 2.0 * float(radius.max()) + skin
     for name, period in (("width", width), ("height", height)):
         if period > 0.0 and period <= 2.0 * cut:
             raise ValueError(f"box {name} {period:.6g} m must exceed twice the neighbour "
                              f"cut-off 2*(2*r_max + skin) = {2 * cut:.6g} m")
     if not (width < 3.0 * cut or (height > 0.0 and height < 3.0 * cut)):
-        return _build_cells(pos, radius, float(width), float(height), float(skin), nchunk,
+        return _build_cells(pos, radius, float(width), float(height), skins, nchunk,
                             (float(origin[0]), float(origin[1])))
     capacity = 8 * len(radius) + 16
     while True:
@@ -366,13 +374,20 @@ class NeighborList:
         law: (8,) the contact law's parameter vector (the pairs' dashpots).
         width, height: the periods [m] (height 0: a base at y = 0).
         skin_max, skin_min: the largest and smallest skin [m]; each build sizes the skin
-            to the fastest disk, ``2 * REBUILD_STEPS * v_max * dt`` within them.
+            to the fastest disk, ``2 * REBUILD_STEPS * v_max * dt`` within them, or with
+            ``per_disk`` each disk's to its own speed (``2 * REBUILD_STEPS * v_i * dt``):
+            a pair is listed within r_i + r_j + (s_i + s_j) / 2 and the list rebuilt when
+            a disk has moved s_i / 2, so resting disks list few pairs beside falling ones.
+            When the builds happen then depends on every disk's speed, so only exact
+            folds (``Engine(folds="exact")``) keep the trajectory unchanged by it.
         origin: (2,) the lower left corner of the box in the engine's frame [m]
             (:func:`binade_frame`; y 0 for a non-periodic y).
+        per_disk: size each disk's skin to its own speed (see above).
 
     Attributes:
         pairs, shift: (P, 2) int64, the listed pairs (i < j, sorted) and their images.
-        ref: (N, 2) the positions [m] at the last build; skin: its skin [m].
+        ref: (N, 2) the positions [m] at the last build; skin: its (largest) skin [m];
+        half: (N,) each disk's skin / 2 [m], the step loops' rebuild test.
         prs: the :class:`~diskpile.native.layout.PairState` (springs, forces, images).
         idx: the :class:`~diskpile.native.layout.PairIndex` for ``nchunk`` threads.
     """
@@ -381,17 +396,27 @@ class NeighborList:
     pairs: np.ndarray
     shift: np.ndarray
     ref: np.ndarray
+    half: np.ndarray
     prs: layout.PairState
     idx: layout.PairIndex
 
     def __init__(self, radius, mass, law, width: float, height: float, skin_max: float,
-                 skin_min: float, origin=(0.0, 0.0)):
+                 skin_min: float, origin=(0.0, 0.0), per_disk: bool = False):
         self.radius, self.mass, self.law = radius, mass, law
+        self.per_disk = bool(per_disk)
         self.origin = np.array(origin, dtype=np.float64)
         self.width, self.height = float(width), float(height)
         self.skin_max, self.skin_min = float(skin_max), float(skin_min)
-        self.pairs = self.shift = self.ref = self.prs = self.idx = None  # type: ignore[assignment]
+        self.pairs = self.shift = self.ref = self.half = self.prs = self.idx = None  # type: ignore[assignment]
         self.skin = self.skin_max
+
+    def sized_skins(self, vel, dt: float) -> np.ndarray:
+        """(N,) skins [m] for a list built now, each disk's sized to its own speed,
+        ``2 * REBUILD_STEPS * v_i * dt`` within [skin_min, skin_max] (the largest where
+        a speed is not finite)."""
+        want = 2.0 * REBUILD_STEPS * dt * np.hypot(vel[:, 0], vel[:, 1])
+        return np.where(np.isfinite(want), np.clip(want, self.skin_min, self.skin_max),
+                        self.skin_max)
 
     def sized_skin(self, vel, dt: float) -> float:
         """The skin [m] for a list built now, for velocities ``vel`` (N, 2) [m/s] and time
@@ -402,8 +427,10 @@ class NeighborList:
             else self.skin_max
 
     def restore(self, pairs, shift, xi, fn, ft, ref, skin: float, nchunk: int):
-        """Take a saved list as it is (a State's, so that a run continues bit for bit)."""
+        """Take a saved list as it is (a State's, so that a run continues bit for bit),
+        built with one skin ``skin`` [m] for every disk."""
         self.skin = float(skin)
+        self.half = np.full(len(self.radius), 0.5 * self.skin)
         self.pairs, self.shift = pairs.copy(), shift.copy()
         self.set_pairs(xi, fn, ft)
         self.ref = ref.copy()
@@ -413,18 +440,27 @@ class NeighborList:
                 carry=None):
         """Fold the positions ``pos`` (N, 2) [m] into the box (``image`` counts updated in
         place) and list the pairs anew, carrying the springs of the pairs listed before
-        (or of ``carry`` = (pairs, springs), an older list's) (``skin`` [m]: default
-        :meth:`sized_skin`)."""
-        self.skin = self.sized_skin(vel, dt) if skin is None else skin
+        (or of ``carry`` = (pairs, springs) or (pairs, springs, fn, ft), an older list's,
+        its forces too) (``skin`` [m] for every disk: default :meth:`sized_skin`, or each
+        disk's :meth:`sized_skins` with ``per_disk``)."""
+        if skin is None and self.per_disk:
+            skins = self.sized_skins(vel, dt)
+            self.skin = float(skins.max(initial=self.skin_min))
+        else:
+            self.skin = self.sized_skin(vel, dt) if skin is None else float(skin)
+            skins = np.full(len(self.radius), self.skin)
+        self.half = 0.5 * skins
         fold(pos, image, self.width, self.height, self.origin[0], self.origin[1])
-        pairs, shift = build(pos, self.radius, self.width, self.height, self.skin, nchunk,
+        pairs, shift = build(pos, self.radius, self.width, self.height, skins, nchunk,
                              self.origin)
         if carry is None and self.pairs is not None:
             carry = self.pairs, self.prs.xi
-        xi = np.zeros(len(pairs)) if carry is None else \
-            carry_history(carry[0], carry[1], pairs, len(self.radius))
+        if carry is None:
+            carried = [np.zeros(len(pairs))]
+        else:
+            carried = [carry_history(carry[0], a, pairs, len(self.radius)) for a in carry[1:]]
         self.pairs, self.shift = pairs, shift
-        self.set_pairs(xi)
+        self.set_pairs(*carried)
         self.ref = pos.copy()
         self.index(nchunk)
 
