@@ -370,6 +370,38 @@ def test_exact_folds_size_each_disks_skin_to_its_own_speed(rng):
     np.testing.assert_array_equal(2 * rounded.nlist.half, np.full(st.n, want[3]))
 
 
+@pytest.mark.parametrize("folds", ["rounded", "exact"])
+def test_a_saved_state_continues_bit_for_bit(rng, folds):
+    """An engine made from another's State continues its trajectory bit for bit, with
+    either folds (exact: the saved list, one skin, is listed anew with each disk's skin,
+    the springs and forces carried), its forces and springs as the State has them."""
+    box, pos, radius = jittered_packing(rng, 12, 3, box_height=False, spacing=1.0,
+                                        jitter=0.01, lift=-2e-5)
+    st = disks(box, pos, radius, AREAL, vel=rng.normal(0, 0.02, pos.shape) + [1.0, 0.0],
+               omega=rng.normal(0, 5, len(radius)))
+    whole = Engine(st, ContactLaw(), dt=DT, gravity=G, folds=folds)
+    whole.advance(20000)
+    part = Engine(st, ContactLaw(), dt=DT, gravity=G, folds=folds)
+    part.advance(8000)
+    saved = part.state()
+    again = Engine(saved, ContactLaw(), dt=DT, gravity=G, folds=folds)
+    back = again.state()
+    for f in ("pos", "image", "vel", "omega", "theta", "force", "torque"):
+        assert np.array_equal(getattr(back, f), getattr(saved, f)), f
+    touching = saved.contacts.fn > 0
+    got = dict(zip(map(tuple, back.neighbors.pairs.tolist()),
+                   zip(back.neighbors.xi, back.contacts.fn, back.contacts.ft)))
+    for p, xi, fn, ft in zip(saved.neighbors.pairs[touching].tolist(),
+                             saved.neighbors.xi[touching], saved.contacts.fn[touching],
+                             saved.contacts.ft[touching]):
+        assert got[tuple(p)] == (xi, fn, ft)
+    again.advance(12000)
+    a, b = whole.state(), again.state()
+    assert a.image[:, 0].max() >= 1
+    for f in ("pos", "image", "vel", "omega", "theta", "force", "torque"):
+        assert np.array_equal(getattr(a, f), getattr(b, f)), f
+
+
 def test_one_and_two_threads_are_bit_identical(rng):
     box, pos, radius = jittered_packing(rng, 20, 6, box_height=False, spacing=1.02,
                                         jitter=0.02, lift=0.001)

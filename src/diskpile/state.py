@@ -34,7 +34,9 @@ class Neighbors:
         xi: (P,) tangential spring elongation [m] (0 for pairs not in contact).
         xi_base: (N,) tangential spring against the base [m].
         ref_pos: (N, 2) folded positions at the last rebuild [m].
-        skin: Verlet skin [m]; a rebuild happens when a disk has moved skin/2.
+        skin: Verlet skin [m]; a rebuild happens when a disk has moved skin/2 (an engine
+            with exact folds sizes a skin per disk: this is the largest, and such an
+            engine lists a State's pairs anew).
     """
 
     pairs: np.ndarray

@@ -158,7 +158,8 @@ class Engine:
     # -- neighbour list -----------------------------------------------------------------
     @property
     def skin(self) -> float:
-        """The skin [m] of the current neighbour list."""
+        """The skin [m] of the current neighbour list (with exact folds, each disk having
+        its own, the largest)."""
         return self.nlist.skin
 
     def _rebuild(self, skin: float | None = None, carry=None):
