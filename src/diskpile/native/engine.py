@@ -96,8 +96,7 @@ class Engine:
         self._height, oy = self._frame(float(state.box.height)) if state.box.height \
             else (0.0, 0.0)
         self._origin = np.array([ox, oy])
-        self.box = state.box if (self._width, self._height or None) == \
-            (state.box.width, state.box.height) else Box(self._width, self._height or None)
+        self.box = Box(self._width, self._height or None)
         self._law = law.as_array()
         self._time = float(state.time)
         self._step = int(state.step)
@@ -265,8 +264,7 @@ class Engine:
             numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
         sized = self.nlist.sized_skin(self._vel, self.dt)
         if left > 0 and self._phase == loop.AT_STEP and self.skin > 2.0 * sized:
-            # slowed down: a thinner skin lists fewer pairs (each disk's own with exact folds)
-            self._rebuild(None if self.nlist.per_disk else sized)
+            self._rebuild()     # slowed down: a thinner skin (each disk's) lists fewer pairs
         while left > 0 or self._phase == loop.PENDING:
             done, status, disk, self._phase = self._advance(left, self._phase, self.dt)
             left -= done
